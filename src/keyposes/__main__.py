@@ -1,0 +1,3 @@
+from keyposes.cli import main
+
+raise SystemExit(main())

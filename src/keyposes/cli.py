@@ -1,0 +1,521 @@
+"""The command line: ``keyposes info|convert|extract|compare|plot|report|demo``.
+
+Each subcommand is a short function over the library. Exit codes: 0 on success, 1 when an
+input file is bad or missing, 2 for a usage error (including impossible settings). With
+``--json`` stdout carries only JSON; messages and progress go to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io as _io
+import json
+import sys
+import time
+from pathlib import Path
+
+from keyposes.errors import FormatError
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_USAGE = 0, 1, 2
+
+
+class UsageError(Exception):
+    """A setting that cannot work (exit code 2)."""
+
+
+def _say(*parts) -> None:
+    print(*parts, file=sys.stderr)
+
+
+def _read(path, *, amc=None, length_unit=None, allow_truncated=False):
+    from keyposes.io import read
+
+    return read(path, amc=amc, length_unit=length_unit, allow_truncated=allow_truncated)
+
+
+def _dump(obj) -> str:
+    return json.dumps(obj, indent=2, allow_nan=False, default=_json_default)
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _write_text(path: Path, text: str, *, protect=()) -> None:
+    from keyposes.io._atomic import atomic_write_text
+
+    atomic_write_text(path, text, protect=protect)
+
+
+# ---------------------------------------------------------------- info
+def info_record(motion) -> dict:
+    """The ``keyposes info --json`` object of one clip."""
+    skel = motion.skeleton
+    return {
+        "path": motion.source,
+        "format": motion.format,
+        "n_frames": motion.n_frames,
+        "fps": motion.fps,
+        "frame_time": motion.frame_time,
+        "duration_s": motion.duration_s,
+        "n_joints": None if skel is None else skel.n_joints,
+        "n_channels": motion.n_channels,
+        "rotation_orders": [] if skel is None else skel.rotation_orders(),
+        "length_unit": motion.length_unit,
+        "cm_per_unit": motion.cm_per_unit,
+        "reference_frame": motion.reference_frame,
+        "n_markers": motion.n_markers,
+        "meta": dict(motion.meta),
+    }
+
+
+def cmd_info(args) -> int:
+    records = []
+    for path in args.files:
+        records.append(info_record(_read(path, length_unit=args.length_unit)))
+    if args.json:
+        print(_dump(records))
+        return EXIT_OK
+    for r in records:
+        ref = "none" if r["reference_frame"] is None else f"frame {r['reference_frame']}"
+        what = (
+            f"{r['n_joints']} joints, {r['n_channels']} channels, rotation orders {'/'.join(r['rotation_orders']) or '-'}"
+            if r["n_joints"] is not None
+            else f"{r['n_markers']} markers"
+        )
+        print(
+            f"{r['path']}: {r['format']}, {r['n_frames']} frames at {r['fps']:.6g} fps "
+            f"({r['duration_s']:.2f} s), {what}; unit {r['length_unit']} "
+            f"({r['cm_per_unit']:.4g} cm); reference pose: {ref}"
+        )
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- convert
+def cmd_convert(args) -> int:
+    from keyposes.io import write
+
+    inputs = [Path(p) for p in args.inputs]
+    if len(inputs) == 2:
+        suffixes = {p.suffix.lower() for p in inputs}
+        if suffixes != {".asf", ".amc"}:
+            raise UsageError("two inputs must be an .asf skeleton and an .amc motion")
+        asf = next(p for p in inputs if p.suffix.lower() == ".asf")
+        amc = next(p for p in inputs if p.suffix.lower() == ".amc")
+        motion = _read(asf, amc=amc, length_unit=args.length_unit)
+    else:
+        motion = _read(inputs[0], length_unit=args.length_unit)
+    if motion.skeleton is None:
+        raise UsageError(f"{motion.source}: marker data has no skeleton and cannot be written as BVH")
+    out = Path(args.output)
+    if out.suffix.lower() != ".bvh":
+        raise UsageError(f"the output must be a .bvh file, got {out}")
+    write(motion, out)
+    _say(f"wrote {out} ({motion.n_frames} frames, {motion.skeleton.n_joints} joints)")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- extract
+def _budget(args) -> dict:
+    given = [x for x in (args.keys, args.rate, args.max_error) if x is not None]
+    if len(given) > 1:
+        raise UsageError("give one of --keys, --rate and --max-error")
+    if args.keys is not None and args.keys < 2:
+        raise UsageError(f"--keys must be at least 2 (the first and last frames), got {args.keys}")
+    if args.rate is not None and not 0 < args.rate <= 1:
+        raise UsageError(f"--rate must be a fraction in (0, 1], got {args.rate}")
+    if args.max_error is not None and not args.max_error > 0:
+        raise UsageError(f"--max-error must be positive, got {args.max_error}")
+    return {"n_keys": args.keys, "key_rate": args.rate, "max_error": args.max_error}
+
+
+def _embedding_options(args) -> dict:
+    names = {
+        "perplexity": "perplexity",
+        "learning_rate": "learning_rate",
+        "early_exaggeration": "early_exaggeration",
+        "early_exaggeration_iter": "early_exaggeration_iter",
+        "n_iter": "n_iter",
+        "n_jobs": "n_jobs",
+    }
+    return {k: getattr(args, a) for k, a in names.items() if getattr(args, a, None) is not None}
+
+
+def _selector_options(args) -> dict:
+    opts = {}
+    if getattr(args, "kinds", None):
+        opts["kinds"] = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+    if getattr(args, "min_gap", None) is not None:
+        opts["min_gap"] = args.min_gap
+    return opts
+
+
+class _Progress:
+    """t-SNE progress on stderr, one line rewritten in place when stderr is a terminal."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self.tty = sys.stderr.isatty()
+        self.last = 0.0
+
+    def __call__(self, iteration: int, n_iterations: int) -> None:
+        now = time.monotonic()
+        done = iteration >= n_iterations
+        if not done and now - self.last < (0.2 if self.tty else 5.0):
+            return
+        self.last = now
+        msg = f"{self.label}: t-SNE iteration {iteration}/{n_iterations}"
+        if self.tty:
+            sys.stderr.write("\r" + msg + ("\n" if done else ""))
+            sys.stderr.flush()
+        else:
+            _say(msg)
+
+
+def _summary_line(rec: dict) -> str:
+    e = rec["errors"]
+    emb = f" on {rec['embedding']}" if rec.get("embedding") else ""
+    return (
+        f"{rec['source']}: {rec['n_keys']} keys of {rec['frames_used'][1] - rec['frames_used'][0] + 1} frames "
+        f"({100 * rec['compression_ratio']:.2f} %), {rec['method']}{emb}; "
+        f"MAE {e['mae']:.4g}, RMSE {e['rmse']:.4g}, max {e['max_abs']:.4g} ({e['max_abs_channel']} at frame {e['max_abs_frame']}); "
+        f"joints {e['position_mean_cm']:.3g} cm mean, {e['position_p99_cm']:.3g} cm p99, "
+        f"{e['position_max_cm']:.3g} cm max ({e['position_max_joint']} at frame {e['position_max_frame']}); "
+        f"{rec['seconds']:.2f} s"
+    )
+
+
+def run_extract(path, args, *, out_dir: Path | None, write_bvh: bool, quiet: bool):
+    from keyposes.pipeline import extract
+
+    motion = _read(path, length_unit=args.length_unit)
+    progress = None if quiet else _Progress(Path(path).name)
+    ex = extract(
+        motion,
+        method=args.method,
+        embedding=args.embedding,
+        features=args.features,
+        rebuild=args.rebuild,
+        keep_reference_frame=args.keep_reference_frame,
+        random_state=args.random_state,
+        error_measure=args.error_measure,
+        embedding_options=_embedding_options(args),
+        selector_options=_selector_options(args),
+        progress=progress,
+        **_budget(args),
+    )
+    written = []
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        stem = Path(path).stem
+        keys_path = out_dir / f"{stem}.keys.json"
+        _write_text(keys_path, _dump(ex.record) + "\n", protect=[path])
+        written.append(keys_path)
+        if write_bvh:
+            from keyposes.io import write
+            from keyposes.reconstruction import reconstruct
+
+            if motion.skeleton is None:
+                raise UsageError(f"{path}: marker data has no skeleton: --bvh needs a skeletal clip")
+            used = motion.frames(ex.start, ex.start + len(ex.positions))
+            rebuilt = reconstruct(used, ex.keys, mode=args.rebuild)
+            bvh_path = out_dir / f"{stem}.rebuilt.bvh"
+            write(rebuilt, bvh_path)
+            written.append(bvh_path)
+    return ex, written
+
+
+def cmd_extract(args) -> int:
+    out_dir = Path(args.out) if args.out else None
+    ex, written = run_extract(args.file, args, out_dir=out_dir, write_bvh=args.bvh, quiet=args.quiet)
+    if args.json:
+        print(_dump(ex.record))
+    else:
+        print(_summary_line(ex.record))
+    for p in written:
+        _say(f"wrote {p}")
+    return EXIT_OK
+
+
+def cmd_demo(args) -> int:
+    from keyposes.sample import sample_path
+
+    args.file = str(sample_path())
+    out_dir = Path(args.out)
+    ex, written = run_extract(args.file, args, out_dir=out_dir, write_bvh=True, quiet=args.quiet)
+    print(_summary_line(ex.record))
+    rec = ex.record
+    print(f"key frames (file indices): {' '.join(map(str, rec['keys']))}")
+    for p in written:
+        print(f"wrote {p}")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- compare
+COMPARE_COLUMNS = (
+    "n_keys", "compression_ratio", "mae", "rmse", "max_abs",
+    "position_mean_cm", "position_p99_cm", "position_max_cm", "seconds",
+)
+
+
+def _split(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def run_compare(path, args, *, error_curves=False):
+    from keyposes.pipeline import compare
+
+    motion = _read(path, length_unit=args.length_unit)
+    budget = _budget(args)
+    return compare(
+        motion,
+        methods=_split(args.methods),
+        embeddings=_split(args.embeddings),
+        features=args.features,
+        keys_from=args.keys_from,
+        rebuild=args.rebuild,
+        keep_reference_frame=args.keep_reference_frame,
+        random_state=args.random_state,
+        error_measure=args.error_measure,
+        embedding_options=_embedding_options(args),
+        error_curves=error_curves,
+        progress=None if args.quiet else _Progress(Path(path).name),
+        **budget,
+    )
+
+
+def format_table(comparisons) -> str:
+    """The paper's Tables 1 and 2 for the clips compared, as aligned text."""
+    lines = []
+    for c in comparisons:
+        rec = c.record
+        n_used = rec["frames_used"][1] - rec["frames_used"][0] + 1
+        lines.append(f"{rec['source']}: {n_used} frames used (file frames {rec['frames_used'][0]}-{rec['frames_used'][1]})")
+        head = f"  {'method':<16}{'keys':>6}{'ratio %':>9}{'MAE':>10}{'RMSE':>10}{'max':>10}{'mean cm':>9}{'p99 cm':>9}{'max cm':>9}{'s':>8}"
+        lines.append(head)
+        for name, r in rec["results"].items():
+            lines.append(
+                f"  {name:<16}{r['n_keys']:>6}{100 * r['compression_ratio']:>9.2f}{r['mae']:>10.4f}{r['rmse']:>10.4f}"
+                f"{r['max_abs']:>10.3f}{r['position_mean_cm']:>9.3f}{r['position_p99_cm']:>9.3f}{r['position_max_cm']:>9.3f}"
+                f"{r['seconds']:>8.2f}"
+            )
+        lines.append("")
+    lines.append(
+        "MAE, RMSE, max: the paper's channel errors (degrees and file units) of the linear rebuild; cm: joint positions."
+    )
+    lines.append(
+        "'optimal' minimises the total squared channel error of the linear rebuild at this count, so no row has a "
+        "smaller RMSE; its MAE need not be the smallest."
+    )
+    return "\n".join(lines)
+
+
+def cmd_compare(args) -> int:
+    if args.json and args.csv:
+        raise UsageError("give --json or --csv, not both")
+    comparisons = [run_compare(p, args) for p in args.files]
+    if args.json:
+        print(_dump({"clips": [c.record for c in comparisons]}))
+    elif args.csv:
+        buf = _io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["source", "method", *COMPARE_COLUMNS])
+        for c in comparisons:
+            for name, r in c.record["results"].items():
+                w.writerow([c.record["source"], name, *[r[k] for k in COMPARE_COLUMNS]])
+        sys.stdout.write(buf.getvalue())
+    else:
+        print(format_table(comparisons))
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- plot / report
+def cmd_plot(args) -> int:
+    from keyposes import plot
+
+    out = Path(args.output)
+    kind = args.kind
+    if kind in ("compression", "mae", "errors"):
+        comparisons = [run_compare(p, args, error_curves=(kind == "errors")) for p in args.files]
+        if kind == "errors":
+            c = comparisons[0]
+            lead = next(iter(c.results.values()))
+            fig = plot.KINDS["errors"](lead, comparison=c)
+        else:
+            fig = plot.KINDS[kind](comparisons)
+    else:
+        if len(args.files) != 1:
+            raise UsageError(f"--kind {kind} draws one clip; give one file")
+        ex, _ = run_extract(args.files[0], args, out_dir=None, write_bvh=False, quiet=args.quiet)
+        fig = plot.KINDS[kind](ex)
+    plot.save(fig, out)
+    _say(f"wrote {out}")
+    return EXIT_OK
+
+
+def cmd_report(args) -> int:
+    from keyposes import report
+    from keyposes.versions import versions
+
+    comparisons = [run_compare(p, args, error_curves=True) for p in args.files]
+    settings = {k: v for k, v in vars(args).items() if k not in ("func", "files", "output")}
+    out = Path(args.output)
+    report.write_report(comparisons, out, settings=settings, versions=versions())
+    _say(f"wrote {out}")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- parser
+def _add_common(p, *, budget=True):
+    p.add_argument("--length-unit", default=None, metavar="UNIT",
+                   help="length unit of the file: cmu, cm, m, mm, in, or centimetres per unit as a number "
+                        "(default: detected from the skeleton's height)")
+    p.add_argument("--features", default="channels", choices=("channels", "positions", "quaternions"),
+                   help="what is embedded: the file's channels (the paper's), joint positions in cm, or joint "
+                        "quaternions (default: %(default)s)")
+    p.add_argument("--rebuild", default="slerp", choices=("slerp", "linear"),
+                   help="how joint positions (errors in cm, rebuilt BVH) are rebuilt from the keys: slerp of joint "
+                        "rotations or linear interpolation of channels; channel errors always use the paper's linear "
+                        "rebuild (default: %(default)s)")
+    p.add_argument("--random-state", type=int, default=0, help="seed of the t-SNE embedding (default: %(default)s)")
+    p.add_argument("--keep-reference-frame", action="store_true",
+                   help="keep the converter's T-pose first frame (default: left out, as in the paper)")
+    p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    if budget:
+        p.add_argument("--keys", type=int, default=None, metavar="N", help="number of key frames (default: the method's own)")
+        p.add_argument("--rate", type=float, default=None, metavar="R",
+                       help="number of key frames as a fraction of the frames used, e.g. 0.04")
+        p.add_argument("--max-error", type=float, default=None, metavar="E",
+                       help="fewest keys whose --error-measure stays within E (cm for position measures)")
+        p.add_argument("--error-measure", default="position_max_cm",
+                       choices=("position_max_cm", "position_p99_cm", "position_mean_cm", "max_abs", "mae"),
+                       help="the error --max-error limits (default: %(default)s)")
+    t = p.add_argument_group("t-SNE settings (defaults: the paper's, see docs/method.md)")
+    t.add_argument("--perplexity", type=float, default=None, help="perplexity (default: 30)")
+    t.add_argument("--learning-rate", type=float, default=None, help="learning rate")
+    t.add_argument("--early-exaggeration", type=float, default=None, help="early exaggeration factor")
+    t.add_argument("--early-exaggeration-iter", type=int, default=None, help="iterations of early exaggeration")
+    t.add_argument("--n-iter", type=int, default=None, help="iterations after early exaggeration")
+    t.add_argument("--n-jobs", type=int, default=None, help="threads for t-SNE (results are reproducible for a fixed value)")
+
+
+def _add_extract_options(p):
+    p.add_argument("--method", default="curves",
+                   choices=("curves", "uniform", "saliency", "quaternion", "greedy", "optimal"),
+                   help="selection method (default: %(default)s, the paper's characteristic curves)")
+    p.add_argument("--embedding", default="tsne", choices=("tsne", "pca", "isomap"),
+                   help="embedding for the curves method (default: %(default)s)")
+    p.add_argument("--kinds", default=None,
+                   help="candidate kinds of the curves method, comma-separated: extrema, inflections, zero_crossings "
+                        "(default: see docs/method.md)")
+    p.add_argument("--min-gap", type=float, default=None, metavar="SECONDS",
+                   help="candidates of the curves method closer than this are fused (default: see docs/method.md)")
+    _add_common(p)
+
+
+def _add_compare_options(p):
+    p.add_argument("--methods", default="curves,uniform,saliency,quaternion,greedy,optimal",
+                   help="methods to compare, comma-separated (default: %(default)s)")
+    p.add_argument("--embeddings", default="tsne",
+                   help="embeddings for the curves method, comma-separated: tsne, pca, isomap (default: %(default)s)")
+    p.add_argument("--keys-from", default=None, metavar="METHOD",
+                   help="use the count this method chooses itself (default: the paper's method, curves)")
+    _add_common(p)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from keyposes import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="keyposes",
+        description="Key frames from motion capture: the t-SNE characteristic curves of the paper, "
+                    "the methods it compares with, and an optimal selector.",
+    )
+    parser.add_argument("--version", action="version", version=f"keyposes {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("info", help="what is in motion files")
+    p.add_argument("files", nargs="+", metavar="FILE", help="BVH, ASF/AMC (.amc beside its .asf) or C3D files")
+    p.add_argument("--json", action="store_true", help="print a JSON list, one object per file")
+    p.add_argument("--length-unit", default=None, metavar="UNIT", help="override the detected length unit")
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("convert", help="BVH to BVH, or ASF + AMC to BVH")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="a BVH file, or an .asf and an .amc file")
+    p.add_argument("-o", "--output", required=True, help="the BVH file to write (never one of the inputs)")
+    p.add_argument("--length-unit", default=None, metavar="UNIT", help="override the detected length unit")
+    p.set_defaults(func=cmd_convert)
+
+    p = sub.add_parser("extract", help="key frames of one clip, with the rebuilt clip's errors")
+    p.add_argument("file", metavar="FILE")
+    _add_extract_options(p)
+    p.add_argument("--out", default=None, metavar="DIR", help="write DIR/<stem>.keys.json (and .rebuilt.bvh with --bvh)")
+    p.add_argument("--bvh", action="store_true", help="also write the clip rebuilt from its keys (needs --out)")
+    p.add_argument("--json", action="store_true", help="print the keys record as JSON on stdout")
+    p.set_defaults(func=cmd_extract)
+
+    p = sub.add_parser("compare", help="every method at the same number of keys (the paper's Tables 1 and 2)")
+    p.add_argument("files", nargs="+", metavar="FILE")
+    _add_compare_options(p)
+    p.add_argument("--json", action="store_true", help="print a JSON object with one entry per clip")
+    p.add_argument("--csv", action="store_true", help="print CSV, one row per clip and method")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("plot", help="the paper's figures for a clip (or several, for compression and mae)")
+    p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("--kind", required=True, choices=("curves", "manifold", "poses", "errors", "compression", "mae"),
+                   help="which figure")
+    p.add_argument("-o", "--output", required=True, help="image file: .png, .svg or .pdf")
+    _add_extract_options(p)
+    p.add_argument("--methods", default="curves,uniform,saliency,quaternion,greedy,optimal",
+                   help="methods for the errors, compression and mae figures (default: %(default)s)")
+    p.add_argument("--embeddings", default="tsne", help="embeddings for those figures (default: %(default)s)")
+    p.add_argument("--keys-from", default=None, metavar="METHOD", help="see compare")
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("report", help="one self-contained HTML report with figures and a skeleton player")
+    p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("-o", "--output", required=True, help="the HTML file to write")
+    _add_compare_options(p)
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("demo", help="run the paper's method on the bundled sample walk and write its outputs")
+    p.add_argument("--out", default="keyposes-out", metavar="DIR", help="where the outputs go (default: %(default)s)")
+    _add_extract_options(p)
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "bvh", False) and not getattr(args, "out", None):
+        parser.error("--bvh needs --out DIR")
+    try:
+        return args.func(args)
+    except FormatError as exc:
+        _say(f"keyposes: error: {exc}")
+        return EXIT_BAD_INPUT
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        name = exc.filename if exc.filename is not None else ""
+        _say(f"keyposes: error: {name}: {exc.strerror or exc}")
+        return EXIT_BAD_INPUT
+    except UsageError as exc:
+        _say(f"keyposes: error: {exc}")
+        return EXIT_USAGE
+    except ValueError as exc:
+        # the library's own checks of settings (counts, budgets, method names)
+        _say(f"keyposes: error: {exc}")
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        _say("keyposes: interrupted")
+        return 130

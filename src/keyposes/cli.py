@@ -374,6 +374,63 @@ def cmd_report(args) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------- batch
+def cmd_batch(args) -> int:
+    from keyposes.batch import find_motion_files, run_batch, summarise
+
+    files = find_motion_files(args.paths)
+    if not files:
+        raise UsageError("no motion files (.bvh, .c3d, .amc) found in " + ", ".join(args.paths))
+    missing = [str(f) for f in files if not f.exists()]
+    if missing:
+        raise FileNotFoundError(2, "no such file", missing[0])
+    settings = dict(
+        method=args.method, embedding=args.embedding, features=args.features, rebuild=args.rebuild,
+        keep_reference_frame=args.keep_reference_frame, random_state=args.random_state,
+        error_measure=args.error_measure, embedding_options=_embedding_options(args),
+        selector_options=_selector_options(args), length_unit=args.length_unit, **_budget(args),
+    )
+    if settings["n_keys"] is not None:
+        # a fixed count may not fit every clip; say so once, before the run
+        _say("note: --keys is one count for every clip; --rate scales with each clip's length")
+    out_dir = Path(args.out)
+    count = [0]
+
+    def progress(rec):
+        count[0] += 1
+        state = f"error: {rec['error']}" if "error" in rec else f"{rec['n_keys']} keys"
+        if not args.quiet:
+            _say(f"[{count[0]}/{len(files)}] {rec['source']}: {state}")
+
+    records = run_batch(files, settings, out_dir=out_dir, jobs=args.jobs, scheduler=args.dask, on_result=progress)
+    summary = summarise(records)
+    summary["settings"] = {k: v for k, v in settings.items()}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _write_text(out_dir / "summary.json", _dump(summary) + "\n", protect=files)
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    cols = list(summary["clips"][0]) if summary["clips"] else ["source"]
+    w.writerow(cols)
+    for row in summary["clips"]:
+        w.writerow([row[c] for c in cols])
+    _write_text(out_dir / "summary.csv", buf.getvalue(), protect=files)
+    if args.json:
+        print(_dump(summary))
+    else:
+        pm = summary["position_max_cm_percentiles"]
+        ratio = summary["compression_ratio"]
+        print(
+            f"{summary['n_clips'] - summary['n_failed']} of {summary['n_clips']} clips done: "
+            f"{summary['n_keys']} keys of {summary['n_frames']} frames"
+            + (f" ({100 * ratio:.2f} %)" if ratio is not None else "")
+            + (f"; worst joint error per clip: median {pm['50']:.3g} cm, max {pm['100']:.3g} cm" if pm["50"] is not None else "")
+        )
+        for f in summary["failed"]:
+            print(f"failed: {f['error']}")
+        print(f"wrote {out_dir / 'summary.json'} and {out_dir / 'summary.csv'}")
+    return EXIT_BAD_INPUT if summary["n_failed"] else EXIT_OK
+
+
 # ---------------------------------------------------------------- parser
 def _add_common(p, *, budget=True):
     p.add_argument("--length-unit", default=None, metavar="UNIT",
@@ -487,6 +544,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="the HTML file to write")
     _add_compare_options(p)
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("batch", help="every clip in folders or lists of files, on local processes or a Dask cluster")
+    p.add_argument("paths", nargs="+", metavar="PATH", help="files, or folders searched for .bvh, .c3d and .amc files")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="where the .keys.json records (mirroring the input folders) and summary.json/.csv go")
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default: %(default)s)")
+    p.add_argument("--dask", default=None, metavar="SCHEDULER",
+                   help="run on Dask: 'local' for a local cluster of --jobs workers, or a scheduler address "
+                        "such as tcp://10.0.0.1:8786 (needs keyposes[dask])")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _add_extract_options(p)
+    p.set_defaults(func=cmd_batch)
 
     p = sub.add_parser("demo", help="run the paper's method on the bundled sample walk and write its outputs")
     p.add_argument("--out", default="keyposes-out", metavar="DIR", help="where the outputs go (default: %(default)s)")

@@ -1,0 +1,324 @@
+"""Low-dimensional embeddings of a clip's frames: t-SNE (the paper's), PCA and Isomap.
+
+Every method maps a feature matrix ``X`` of shape ``(n_frames, n_features)`` to
+``Y`` of shape ``(n_frames, n_components)`` whose columns each have mean 0, so that the
+paper's "crossings of the x-axis" of each coordinate over time are well defined.
+
+The t-SNE settings are those of the reference implementation the paper ran (van der
+Maaten's MATLAB ``tsne.m`` / ``tsne_p.m``, on MATLAB 7.12, which predates MATLAB's own
+``tsne``), translated to openTSNE; see :data:`TSNE_DEFAULTS` and ``docs/method.md``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, Callable
+
+import numpy as np
+
+__all__ = ["embed", "EMBEDDINGS", "TSNE_DEFAULTS", "PCA_DEFAULTS", "ISOMAP_DEFAULTS"]
+
+EMBEDDINGS = ("tsne", "pca", "isomap")
+
+#: The paper-faithful t-SNE settings (openTSNE units), the defaults of ``embed(X, "tsne")``.
+#:
+#: ``perplexity`` 30 and 3 output dimensions are the paper's. The optimiser schedule is the
+#: reference MATLAB code's (``tsne_p.m``): early exaggeration x4 for the first 100 iterations,
+#: momentum 0.5 until iteration 250 then 0.8, 1000 iterations in all, learning rate 500 with
+#: adaptive gains (minimum gain 0.01). openTSNE's gradient omits the constant factor 4 of
+#: the exact t-SNE gradient (checked numerically), so MATLAB's learning rate 500 is 2000 here.
+#: ``initial_dims`` 30 is the reference code's PCA pre-reduction. Departures, each because
+#: it makes the result reproducible or feasible rather than different in kind: PCA
+#: initialisation (MATLAB draws N(0, 1e-4) at random; openTSNE's PCA start is scaled to the
+#: same standard deviation 1e-4), Barnes-Hut gradients with ``theta`` 0.5 (MATLAB is exact,
+#: O(N^2): 440 s on 13_29) and exact nearest neighbours for the sparse affinities.
+TSNE_DEFAULTS: dict[str, Any] = {
+    "perplexity": 30.0,
+    "initial_dims": 30,
+    "early_exaggeration": 4.0,
+    "early_exaggeration_iter": 100,
+    "initial_momentum": 0.5,
+    "final_momentum": 0.8,
+    "momentum_switch_iter": 250,
+    "max_iter": 1000,
+    "learning_rate": 2000.0,
+    "min_gain": 0.01,
+    "theta": 0.5,
+    "neighbors": "exact",
+    "n_jobs": 1,
+    "standardize": False,
+    "progress_every": 50,
+}
+
+#: Defaults of ``embed(X, "pca")``.
+PCA_DEFAULTS: dict[str, Any] = {"standardize": False}
+
+#: Defaults of ``embed(X, "isomap")``. ``max_fit_frames``: Isomap holds several dense
+#: (n x n) float64 matrices (geodesic distances, centred kernel): 5000 frames is about
+#: 200 MB each. Longer clips are fitted on every k-th frame (at most ``max_fit_frames``) and
+#: the remaining frames are placed with ``Isomap.transform``.
+ISOMAP_DEFAULTS: dict[str, Any] = {
+    "n_neighbors": 10,
+    "max_fit_frames": 5000,
+    "standardize": False,
+    "n_jobs": None,
+}
+
+Progress = Callable[[int, int], Any]
+
+
+def embed(
+    X,
+    method: str = "tsne",
+    *,
+    n_components: int = 3,
+    random_state: int | None = 0,
+    progress: Progress | None = None,
+    **options,
+) -> np.ndarray:
+    """Embed the frames of a clip in ``n_components`` dimensions.
+
+    Parameters
+    ----------
+    X : array_like of shape (n_frames, n_features)
+        One row per frame, e.g. ``clip.feature_matrix("channels")`` (degrees and file
+        length units, mixed). Not modified.
+    method : {"tsne", "pca", "isomap"}
+        The embedding.
+    n_components : int, default 3
+        Output dimensions (the paper uses 3).
+    random_state : int or None, default 0
+        Seed. With the same ``random_state`` and ``n_jobs`` the t-SNE result is bitwise
+        identical; a different ``n_jobs`` changes the order of floating-point sums and so the
+        low bits, which the optimisation can amplify. PCA and Isomap are deterministic.
+    progress : callable(iteration, n_iterations) or None, default None
+        Called during long computations (every ``progress_every`` t-SNE iterations, and once
+        with ``(n, n)`` at the end for every method). ``None`` (the library default) is quiet.
+    **options
+        Method settings overriding :data:`TSNE_DEFAULTS`, :data:`PCA_DEFAULTS` or
+        :data:`ISOMAP_DEFAULTS`. Common to all: ``standardize`` (bool, default False):
+        scale each column to unit variance first. The paper embeds the raw channels, where
+        root translation (file length units) and rotations (degrees) are weighted by their
+        numeric ranges; standardising weights every channel equally instead (constant
+        columns are left at 0).
+
+        t-SNE: ``perplexity``; ``initial_dims`` (PCA pre-reduction, ``None`` for none);
+        ``early_exaggeration`` and ``early_exaggeration_iter`` (iterations at the start);
+        ``max_iter`` (total iterations, early exaggeration included, as in MATLAB and
+        scikit-learn; note openTSNE's own ``n_iter`` excludes it); ``learning_rate`` (openTSNE
+        units, or ``"auto"`` for openTSNE's n_frames / exaggeration);
+        ``initial_momentum``, ``final_momentum``, ``momentum_switch_iter``; ``min_gain``;
+        ``theta`` (Barnes-Hut accuracy); ``neighbors`` (``"exact"`` or openTSNE's
+        ``"annoy"``/``"pynndescent"``/``"auto"``); ``n_jobs`` (threads, default 1);
+        ``initialization`` (``"pca"`` default, ``"random"``, or an array of shape
+        (n_frames, n_components)); ``progress_every``.
+
+        Isomap: ``n_neighbors`` (default 10), ``max_fit_frames`` (default 5000),
+        ``n_jobs``.
+
+    Returns
+    -------
+    Y : ndarray of shape (n_frames, n_components), float64
+        The embedding, each column re-centred to mean 0.
+
+    Raises
+    ------
+    ValueError
+        For an unknown method or option, or too few frames.
+    """
+    if method not in EMBEDDINGS:
+        raise ValueError(f"unknown embedding {method!r}; choose one of {', '.join(EMBEDDINGS)}")
+    X = np.asarray(X, dtype=np.float64)
+    if X.ndim != 2:
+        raise ValueError(f"X must have shape (n_frames, n_features), got shape {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ValueError("X contains NaN or infinite values; fill or drop them before embedding")
+    n_components = int(n_components)
+    if n_components < 1:
+        raise ValueError("n_components must be at least 1")
+    defaults = {"tsne": TSNE_DEFAULTS, "pca": PCA_DEFAULTS, "isomap": ISOMAP_DEFAULTS}[method]
+    unknown = sorted(set(options) - set(defaults) - ({"initialization"} if method == "tsne" else set()))
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {', '.join(unknown)} for {method!r}; "
+            f"known: {', '.join(sorted(defaults))}"
+        )
+    settings = {**defaults, **options}
+    if X.shape[0] <= n_components:
+        raise ValueError(
+            f"need more frames than n_components={n_components} to embed, got {X.shape[0]}"
+        )
+    if settings.pop("standardize"):
+        X = _standardize(X)
+    if method == "tsne":
+        Y = _tsne(X, n_components, random_state, progress, **settings)
+    elif method == "pca":
+        Y = _pca(X, n_components, random_state)
+    else:
+        Y = _isomap(X, n_components, **settings)
+    if method != "tsne" and progress is not None:
+        progress(1, 1)
+    Y = np.asarray(Y, dtype=np.float64)
+    # Mean 0 per coordinate is what makes "crossing the x-axis" meaningful; the reference
+    # t-SNE code re-centres every iteration, which (the objective being translation
+    # invariant) is the same as re-centring once at the end.
+    return Y - Y.mean(axis=0)
+
+
+def _standardize(X: np.ndarray) -> np.ndarray:
+    std = X.std(axis=0)
+    # A constant column carries no information; dividing by 1 keeps it at 0, not NaN.
+    return (X - X.mean(axis=0)) / np.where(std > 0, std, 1.0)
+
+
+def _pca(X: np.ndarray, n_components: int, random_state) -> np.ndarray:
+    from sklearn.decomposition import PCA
+
+    n_components = min(n_components, *X.shape)
+    return PCA(n_components=n_components, random_state=random_state).fit_transform(X)
+
+
+def _isomap(X: np.ndarray, n_components: int, *, n_neighbors, max_fit_frames, n_jobs) -> np.ndarray:
+    from sklearn.manifold import Isomap
+
+    n_frames = X.shape[0]
+    n_neighbors = int(n_neighbors)
+    if not 1 <= n_neighbors < n_frames:
+        raise ValueError(f"n_neighbors must be in 1..{n_frames - 1} for {n_frames} frames")
+    if max_fit_frames is None or max_fit_frames < n_neighbors + 2:
+        raise ValueError("max_fit_frames must be an int larger than n_neighbors + 1")
+    stride = int(np.ceil(n_frames / max_fit_frames))
+    fit_rows = np.arange(0, n_frames, stride)
+    # Dense eigensolver: ARPACK starts from an unseeded random vector in scikit-learn's
+    # KernelPCA, which would make the result vary in the last digits between runs.
+    model = Isomap(
+        n_neighbors=n_neighbors, n_components=n_components, eigen_solver="dense", n_jobs=n_jobs
+    )
+    with warnings.catch_warnings():
+        # A motion clip's neighbour graph can split where the performer pauses or jumps;
+        # scikit-learn then joins the pieces itself and warns that this "might be slow",
+        # which is harmless at our sizes.
+        warnings.filterwarnings(
+            "ignore", message="The number of connected components", category=UserWarning
+        )
+        Y_fit = model.fit_transform(X[fit_rows])
+        if stride == 1:
+            return Y_fit
+        Y = np.empty((n_frames, Y_fit.shape[1]))
+        Y[fit_rows] = Y_fit
+        rest = np.setdiff1d(np.arange(n_frames), fit_rows)
+        # transform() builds (n_query, n_fit) geodesic distances: chunk the queries to
+        # keep that below about the size of the fit's own matrices.
+        chunk = max(1, max_fit_frames // 2)
+        for start in range(0, rest.size, chunk):
+            rows = rest[start : start + chunk]
+            Y[rows] = model.transform(X[rows])
+    return Y
+
+
+def _tsne(
+    X: np.ndarray,
+    n_components: int,
+    random_state,
+    progress: Progress | None,
+    *,
+    perplexity,
+    initial_dims,
+    early_exaggeration,
+    early_exaggeration_iter,
+    initial_momentum,
+    final_momentum,
+    momentum_switch_iter,
+    max_iter,
+    learning_rate,
+    min_gain,
+    theta,
+    neighbors,
+    n_jobs,
+    progress_every,
+    initialization="pca",
+) -> np.ndarray:
+    from openTSNE import TSNEEmbedding, affinity
+    from openTSNE import initialization as init_schemes
+
+    n_frames = X.shape[0]
+    max_iter = int(max_iter)
+    early_exaggeration_iter = int(early_exaggeration_iter)
+    if max_iter < 0 or early_exaggeration_iter < 0 or early_exaggeration_iter > max_iter:
+        raise ValueError("need 0 <= early_exaggeration_iter <= max_iter")
+    # openTSNE needs at least 3 * perplexity neighbours; the reference code would instead
+    # fail to reach the perplexity. Short clips (a few seconds) get the largest usable one.
+    perplexity = float(min(perplexity, (n_frames - 1) / 3.0))
+    if perplexity <= 0:
+        raise ValueError(f"too few frames ({n_frames}) for t-SNE")
+    if initial_dims is not None and X.shape[1] > initial_dims:
+        from sklearn.decomposition import PCA
+
+        # The reference code's PCA pre-reduction (its default: 30 dimensions).
+        X = PCA(n_components=int(initial_dims), random_state=random_state).fit_transform(X)
+
+    aff = affinity.PerplexityBasedNN(
+        X,
+        perplexity=perplexity,
+        method=neighbors,
+        n_jobs=n_jobs,
+        random_state=random_state,
+        verbose=False,
+    )
+    if isinstance(initialization, str):
+        if initialization == "pca":
+            Y0 = init_schemes.pca(X, n_components=n_components, random_state=random_state)
+        elif initialization == "random":
+            Y0 = init_schemes.random(n_frames, n_components=n_components, random_state=random_state)
+        else:
+            raise ValueError(f"unknown initialization {initialization!r}; use 'pca', 'random' or an array")
+    else:
+        Y0 = np.array(initialization, dtype=np.float64)
+        if Y0.shape != (n_frames, n_components):
+            raise ValueError(f"initialization must have shape {(n_frames, n_components)}, got {Y0.shape}")
+
+    embedding = TSNEEmbedding(
+        Y0,
+        aff,
+        negative_gradient_method="bh",  # openTSNE's FFT method is 2-D only
+        theta=theta,
+        learning_rate=learning_rate,
+        n_jobs=n_jobs,
+        random_state=random_state,
+        verbose=False,
+    )
+
+    # The reference schedule changes exaggeration and momentum at different iterations
+    # (100 and 250); openTSNE ties both to one switch, so run the phases one by one. The
+    # optimiser's gains and update carry over between calls on the same embedding.
+    switches = sorted({0, early_exaggeration_iter, min(int(momentum_switch_iter), max_iter), max_iter})
+    for begin, end in zip(switches[:-1], switches[1:]):
+        if end <= begin:
+            continue
+        callbacks = None
+        if progress is not None:
+            callbacks = [_ProgressCallback(progress, begin, max_iter)]
+        embedding.optimize(
+            n_iter=end - begin,
+            exaggeration=early_exaggeration if begin < early_exaggeration_iter else None,
+            momentum=initial_momentum if begin < momentum_switch_iter else final_momentum,
+            min_gain=min_gain,
+            callbacks=callbacks,
+            callbacks_every_iters=int(progress_every),
+            inplace=True,
+            propagate_exception=True,
+        )
+    if progress is not None:
+        progress(max_iter, max_iter)
+    return np.array(embedding)
+
+
+class _ProgressCallback:
+    """openTSNE callback that reports the iteration counted over all phases."""
+
+    def __init__(self, progress: Progress, offset: int, total: int):
+        self.progress, self.offset, self.total = progress, offset, total
+
+    def __call__(self, iteration, error, embedding):
+        self.progress(self.offset + iteration, self.total)
+        return False  # never stop the optimisation

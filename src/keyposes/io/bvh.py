@@ -1,0 +1,553 @@
+"""BVH (Biovision Hierarchy) reading and writing.
+
+The hierarchy is small and is parsed line by line, so every problem can be named with its
+line. The motion block holds nearly all of the file and is parsed in bulk by
+:func:`numpy.loadtxt` (a C parser with correctly rounded float64 conversion); only when
+that fails, or its result has the wrong shape or a non-finite value, is the block scanned
+again line by line to find and name the first bad line. No array is ever sized from the
+declared ``Frames:`` count, so a lying header cannot make the reader allocate.
+
+See ``docs/formats.md`` for the quirks handled and the errors raised.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from keyposes.errors import FormatError
+from keyposes.io._atomic import atomic_write_text
+from keyposes.motion import POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton
+
+__all__ = ["read_bvh", "write_bvh", "TruncatedMotionWarning"]
+
+
+class TruncatedMotionWarning(UserWarning):
+    """A BVH file held fewer motion lines than its ``Frames:`` line declares.
+
+    Emitted by ``read_bvh(..., allow_truncated=True)``, which then returns the frames
+    that are there.
+    """
+
+
+# Channel names are matched case-insensitively (some exporters write ``XPOSITION``) and
+# stored in the spelling :mod:`keyposes.motion` uses, so code downstream compares names
+# with ``==``.
+_CHANNEL_NAMES = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
+
+# A BVH number: decimal, optional fraction and exponent. Used only on the slow path, to
+# say which token is not a number; the fast path's loadtxt accepts the same literals plus
+# nan/inf, which the finiteness check then rejects.
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_FRAMES = re.compile(r"Frames\s*:\s*(\S*)\s*$", re.IGNORECASE)
+_FRAME_TIME = re.compile(r"Frame\s+Time\s*:\s*(\S*)\s*$", re.IGNORECASE)
+
+
+def read_bvh(path, *, length_unit=None, allow_truncated: bool = False) -> Motion:
+    """Read a BVH file into a :class:`~keyposes.motion.Motion`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.bvh`` file. Any line endings (LF, CRLF, CR, mixed), tabs or spaces, ``#``
+        comment lines (and ``#`` to the end of a motion line), any number of channels on
+        any joint in any order.
+    length_unit : str or float, optional
+        Length unit of offsets and position channels: a name from
+        :data:`keyposes.units.UNITS` or a number of centimetres per file unit. Detected
+        from the rest-pose height (:func:`keyposes.units.detect_length_unit`) when omitted.
+    allow_truncated : bool, default False
+        When the file holds fewer motion lines than ``Frames:`` declares (a cut-off
+        download, say), return the frames that are there, dropping a last line that was
+        cut mid-way, and emit a :class:`TruncatedMotionWarning` instead of raising.
+
+    Returns
+    -------
+    Motion
+        ``values`` of shape (n_frames, n_channels), float64, exactly as in the file
+        (degrees and file length units); ``format="bvh"``; ``reference_frame`` from
+        :func:`keyposes.reference.detect_reference_frame`.
+
+    Raises
+    ------
+    FormatError
+        For anything malformed, naming the file, the 1-based line and what was expected.
+        A file with more motion lines than ``Frames:`` declares is an error too (the
+        first surplus line is named): the count is the only check that a file is whole.
+    """
+    from keyposes.reference import detect_reference_frame
+    from keyposes.units import resolve_length_unit
+
+    path = os.fspath(path)
+    lines = _read_lines(path)
+    skeleton, frames_declared, frame_time, data_start = _parse_header(lines, path)
+    values = _parse_motion(
+        lines, data_start, skeleton.n_channels, frames_declared, path, allow_truncated=allow_truncated
+    )
+    unit, cm_per_unit = resolve_length_unit(length_unit, skeleton=skeleton, path=path)
+    return Motion(
+        values=values,
+        frame_time=frame_time,
+        skeleton=skeleton,
+        source=path,
+        format="bvh",
+        length_unit=unit,
+        cm_per_unit=cm_per_unit,
+        reference_frame=detect_reference_frame(values, skeleton),
+        meta={"frames_declared": frames_declared},
+    )
+
+
+def _read_lines(path: str) -> list[str]:
+    """The file's lines, line endings removed; ``lines[i]`` is file line ``i + 1``."""
+    try:
+        raw = Path(path).read_bytes()
+    except IsADirectoryError:
+        raise FormatError("is a directory, expected a BVH file", path=path) from None
+    except FileNotFoundError:
+        raise FormatError("no such file", path=path) from None
+    if not raw.strip():
+        raise FormatError("file is empty, expected 'HIERARCHY'", path=path, line=1)
+    nul = raw.find(b"\0")
+    if nul >= 0:
+        raise FormatError(
+            f"NUL byte at byte offset {nul}: this is a binary file, expected BVH text",
+            path=path,
+            line=_line_of_offset(raw, nul),
+        )
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise FormatError(
+            f"byte 0x{raw[exc.start]:02x} at byte offset {exc.start} is not UTF-8 text, expected BVH text",
+            path=path,
+            line=_line_of_offset(raw, exc.start),
+        ) from None
+    if "\r" in text:
+        # Normalise first so that header and motion lines are numbered the way an editor
+        # numbers them, whatever mix of CRLF, LF and CR the converter left.
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return text.split("\n")
+
+
+def _line_of_offset(raw: bytes, offset: int) -> int:
+    head = raw[:offset]
+    # A lone CR ends a line too (see _read_lines); CRLF counts once.
+    return head.count(b"\n") + head.count(b"\r") - head.count(b"\r\n") + 1
+
+
+class _Tokens:
+    """Whitespace tokens of the header with their 1-based line numbers."""
+
+    def __init__(self, lines: list[str], path: str):
+        self.lines = lines
+        self.path = path
+        self.i = 0  # index of the next line to tokenise
+        self.buf: list[str] = []
+        self.line = 0  # line number of the tokens in buf
+
+    def _fill(self) -> bool:
+        while not self.buf:
+            if self.i >= len(self.lines):
+                return False
+            text = self.lines[self.i]
+            self.i += 1
+            stripped = text.strip()
+            if not stripped or stripped.startswith("#"):
+                continue
+            self.buf = stripped.split()
+            self.line = self.i
+        return True
+
+    def peek(self) -> str | None:
+        return self.buf[0] if self._fill() else None
+
+    def next(self, expected: str) -> str:
+        if not self._fill():
+            raise FormatError(f"file ends, expected {expected}", path=self.path, line=len(self.lines))
+        return self.buf.pop(0)
+
+    def rest_of_line(self) -> list[str]:
+        """The tokens left on the current line (a joint name may contain spaces)."""
+        rest, self.buf = self.buf, []
+        return rest
+
+    def error(self, message: str) -> FormatError:
+        return FormatError(message, path=self.path, line=self.line)
+
+    def number(self, what: str) -> float:
+        tok = self.next(what)
+        if not _NUMBER.fullmatch(tok):
+            raise self.error(f"expected {what}, found {tok!r}")
+        return float(tok)
+
+
+def _parse_header(lines: list[str], path: str):
+    """Parse HIERARCHY and the MOTION header; return (skeleton, n_frames, frame_time, data_start)."""
+    tok = _Tokens(lines, path)
+    first = tok.next("'HIERARCHY'")
+    if first.upper() != "HIERARCHY":
+        raise tok.error(f"expected 'HIERARCHY' as the first word, found {first[:40]!r}")
+
+    names: list[str] = []
+    parents: list[int] = []
+    offsets: list[tuple[float, float, float]] = []
+    channels: list[tuple[str, ...]] = []
+    end_sites: list[tuple[int, np.ndarray]] = []
+
+    def parse_offset() -> tuple[float, float, float]:
+        return (tok.number("an OFFSET x"), tok.number("an OFFSET y"), tok.number("an OFFSET z"))
+
+    def parse_joint(parent: int, keyword: str, keyword_line: int) -> None:
+        # The name is the rest of the line (names with spaces exist); '{' may end it.
+        words = tok.rest_of_line()
+        brace_on_line = bool(words) and words[-1] == "{"
+        if brace_on_line:
+            words = words[:-1]
+        if not words:
+            raise FormatError(f"expected a joint name after {keyword}", path=path, line=keyword_line)
+        name = " ".join(words)
+        if not brace_on_line:
+            opening = tok.next(f"'{{' opening {keyword} {name}")
+            if opening != "{":
+                raise tok.error(f"expected '{{' opening {keyword} {name}, found {opening!r}")
+        index = len(names)
+        names.append(name)
+        parents.append(parent)
+        offsets.append((0.0, 0.0, 0.0))
+        channels.append(())
+        seen_offset = seen_channels = False
+        while True:
+            word = tok.next(f"'}}' closing {keyword} {name} (opened at line {keyword_line})")
+            upper = word.upper()
+            if word == "}":
+                break
+            if upper == "OFFSET":
+                if seen_offset:
+                    raise tok.error(f"second OFFSET in {name}")
+                offsets[index] = parse_offset()
+                seen_offset = True
+            elif upper == "CHANNELS":
+                if seen_channels:
+                    raise tok.error(f"second CHANNELS line in {name}")
+                channels[index] = _parse_channels(tok, name)
+                seen_channels = True
+            elif upper == "JOINT":
+                parse_joint(index, "JOINT", tok.line)
+            elif upper == "END":
+                parse_end_site(index)
+            elif upper in ("MOTION", "ROOT"):
+                raise tok.error(f"expected '}}' closing {keyword} {name} (opened at line {keyword_line}), found {word}")
+            else:
+                raise tok.error(f"expected OFFSET, CHANNELS, JOINT, End Site or '}}' in {name}, found {word[:40]!r}")
+        if not seen_offset:
+            raise FormatError(f"{keyword} {name} has no OFFSET", path=path, line=keyword_line)
+
+    def parse_end_site(parent: int) -> None:
+        line = tok.line
+        site = tok.next("'Site' after 'End'")
+        if site.upper() != "SITE":
+            raise tok.error(f"expected 'End Site', found 'End {site}'")
+        opening = tok.next("'{' opening End Site")
+        if opening != "{":
+            raise tok.error(f"expected '{{' opening End Site, found {opening!r}")
+        word = tok.next("OFFSET in End Site")
+        if word.upper() != "OFFSET":
+            raise tok.error(f"expected OFFSET in End Site (line {line}), found {word[:40]!r}")
+        offset = np.array(parse_offset())
+        closing = tok.next(f"'}}' closing End Site (opened at line {line})")
+        if closing != "}":
+            raise tok.error(f"expected '}}' closing End Site (opened at line {line}), found {closing[:40]!r}")
+        end_sites.append((parent, offset))
+
+    while True:
+        word = tok.next("ROOT or MOTION")
+        upper = word.upper()
+        if upper == "ROOT":
+            parse_joint(-1, "ROOT", tok.line)
+        elif upper == "MOTION":
+            break
+        elif word == "}":
+            raise tok.error("unexpected '}': no joint is open here (unbalanced braces)")
+        else:
+            raise tok.error(f"expected ROOT or MOTION, found {word[:40]!r}")
+    if not names:
+        raise tok.error("MOTION before any ROOT: the hierarchy has no joints")
+    motion_line = tok.line
+    if tok.rest_of_line():
+        raise tok.error("expected nothing after MOTION on its line")
+
+    frames: int | None = None
+    frame_time: float | None = None
+    while frames is None or frame_time is None:
+        # Header lines are matched whole: "Frames:\t802", "Frame Time: .0083333".
+        if not tok._fill():
+            missing = "a 'Frames:' line" if frames is None else "a 'Frame Time:' line"
+            raise FormatError(f"file ends, expected {missing} after MOTION (line {motion_line})",
+                              path=path, line=len(lines))
+        text = " ".join(tok.rest_of_line())
+        line = tok.line
+        if (m := _FRAMES.fullmatch(text)) and frames is None:
+            value = m.group(1)
+            if not re.fullmatch(r"\+?\d+", value):
+                raise FormatError(f"expected a whole number of frames >= 0, found {value!r}", path=path, line=line)
+            frames = int(value)
+        elif (m := _FRAME_TIME.fullmatch(text)) and frame_time is None:
+            value = m.group(1)
+            if not _NUMBER.fullmatch(value):
+                raise FormatError(f"expected a frame time in seconds, found {value!r}", path=path, line=line)
+            frame_time = float(value)
+            if not (frame_time > 0 and math.isfinite(frame_time)):
+                raise FormatError(f"frame time must be a positive number of seconds, found {value}",
+                                  path=path, line=line)
+        else:
+            missing = "'Frames: <count>'" if frames is None else "'Frame Time: <seconds>'"
+            raise FormatError(f"expected {missing} after MOTION, found {text[:40]!r}", path=path, line=line)
+    skeleton = Skeleton(
+        names=tuple(names),
+        parents=np.array(parents, dtype=np.int64),
+        offsets=np.array(offsets, dtype=np.float64).reshape(-1, 3),
+        channels=tuple(channels),
+        end_sites=tuple(end_sites),
+    )
+    if skeleton.n_channels == 0:
+        raise FormatError("the hierarchy declares no CHANNELS, so there is no motion to read",
+                          path=path, line=motion_line)
+    return skeleton, frames, frame_time, tok.i
+
+
+def _parse_channels(tok: _Tokens, joint: str) -> tuple[str, ...]:
+    line = tok.line
+    count_text = tok.next("a channel count")
+    if not re.fullmatch(r"\d+", count_text):
+        raise tok.error(f"expected a channel count after CHANNELS, found {count_text!r}")
+    count = int(count_text)
+    # The names must be on the CHANNELS line: reading on past it would swallow the next
+    # keyword and report a confusing error far from the real one.
+    words = tok.rest_of_line()
+    if len(words) != count:
+        raise FormatError(
+            f"CHANNELS declares {count} channels for {joint} but names {len(words)}: {' '.join(words)!r}",
+            path=tok.path, line=line,
+        )
+    out = []
+    for word in words:
+        name = _CHANNEL_NAMES.get(word.lower())
+        if name is None:
+            raise FormatError(
+                f"unknown channel {word!r} in {joint}; expected one of "
+                + ", ".join(POSITION_CHANNELS + ROTATION_CHANNELS),
+                path=tok.path, line=line,
+            )
+        if name in out:
+            raise FormatError(f"channel {name} appears twice in {joint}", path=tok.path, line=line)
+        out.append(name)
+    return tuple(out)
+
+
+def _parse_motion(lines, start, n_channels, n_declared, path, *, allow_truncated):
+    """Values of shape (n_frames, n_channels) from ``lines[start:]``."""
+    block = lines[start:]
+    values = None
+    if _has_data(block):
+        try:
+            with warnings.catch_warnings():
+                # An all-comment block makes loadtxt warn "input contained no data";
+                # that case is handled below as zero frames.
+                warnings.simplefilter("ignore", UserWarning)
+                values = np.loadtxt(block, dtype=np.float64, comments="#", ndmin=2)
+        except ValueError:
+            values = None
+    else:
+        values = np.empty((0, n_channels))
+    if values is not None and values.size == 0:
+        values = np.empty((0, n_channels))
+    ok = (
+        values is not None
+        and values.shape[1] == n_channels
+        and values.shape[0] <= n_declared
+        and np.isfinite(values).all()
+    )
+    if not ok:
+        # Slow path: find and name the first bad line (or the first surplus one).
+        values = _scan_motion(lines, start, n_channels, n_declared, path, allow_truncated=allow_truncated)
+    if values.shape[0] < n_declared:
+        message = (f"'Frames:' declares {n_declared} frames but the file holds "
+                   f"{values.shape[0]} motion lines")
+        if not allow_truncated:
+            raise FormatError(message + " (pass allow_truncated=True to read them anyway)",
+                              path=path, line=len(lines))
+        warnings.warn(f"{path}: {message}; reading the {values.shape[0]} frames present",
+                      TruncatedMotionWarning, stacklevel=3)
+    return values
+
+
+def _has_data(block: list[str]) -> bool:
+    for line in block:
+        s = line.split("#", 1)[0]
+        if s and not s.isspace():
+            return True
+    return False
+
+
+def _scan_motion(lines, start, n_channels, n_declared, path, *, allow_truncated):
+    rows = []
+    last_data = max((i for i in range(start, len(lines)) if lines[i].split("#", 1)[0].strip()), default=-1)
+    for i in range(start, len(lines)):
+        words = lines[i].split("#", 1)[0].split()
+        if not words:
+            continue
+        line = i + 1
+        if len(rows) == n_declared:
+            raise FormatError(
+                f"'Frames:' declares {n_declared} frames but motion line {n_declared + 1} is here; "
+                "expected the end of the file",
+                path=path, line=line,
+            )
+        if len(words) != n_channels:
+            cut_off = i == last_data and len(words) < n_channels and len(rows) < n_declared
+            if cut_off and allow_truncated:
+                # The cut-off last line of a truncated file: drop it, the caller warns.
+                break
+            hint = " (the file looks cut off; allow_truncated=True reads the frames before it)" if cut_off else ""
+            raise FormatError(
+                f"expected {n_channels} values on motion line {len(rows) + 1}, found {len(words)}{hint}",
+                path=path, line=line,
+            )
+        for col, word in enumerate(words):
+            if not _NUMBER.fullmatch(word):
+                raise FormatError(
+                    f"value {col + 1} of motion line {len(rows) + 1} is {word[:40]!r}, expected a finite number",
+                    path=path, line=line,
+                )
+        rows.append([float(w) for w in words])
+    return np.array(rows, dtype=np.float64).reshape(-1, n_channels)
+
+
+def _fmt(x: float) -> str:
+    # repr is the shortest string that reads back as the same float64; "21.0" -> "21"
+    # keeps whole numbers as short as the converters wrote them.
+    s = repr(x)
+    return s[:-2] if s.endswith(".0") else s
+
+
+def _format_rows(values: np.ndarray) -> str:
+    """Motion lines for ``values`` of shape (n_frames, n_channels), newline-terminated."""
+    if values.shape[0] == 0:
+        return ""
+    # float.__repr__ over tolist() is the fastest exact round-trip formatter available
+    # (np.format_float_positional is per element in Python; '%.17g' is longer and slower).
+    text = "\n".join(" ".join(map(repr, row)) for row in values.tolist()) + "\n"
+    return text.replace(".0 ", " ").replace(".0\n", "\n")
+
+
+def format_bvh(motion: Motion) -> str:
+    """The BVH text of ``motion`` (see :func:`write_bvh`)."""
+    sk = motion.skeleton
+    if sk is None:
+        raise ValueError(
+            f"{motion.source or 'this motion'} has no skeleton ({motion.format} marker data) "
+            "and cannot be written as BVH"
+        )
+    values = np.asarray(motion.values, dtype=np.float64)
+    if not np.isfinite(values).all():
+        bad = np.argwhere(~np.isfinite(values))[0]
+        raise ValueError(f"value at frame {bad[0]}, column {bad[1]} is not finite; BVH cannot hold it")
+    if not (motion.frame_time > 0 and math.isfinite(motion.frame_time)):
+        raise ValueError(f"frame time must be positive and finite, got {motion.frame_time!r}")
+    children: list[list[int]] = [[] for _ in range(sk.n_joints)]
+    for j, p in enumerate(sk.parents.tolist()):
+        if p >= 0:
+            children[p].append(j)
+    sites: list[list[np.ndarray]] = [[] for _ in range(sk.n_joints)]
+    for p, off in sk.end_sites:
+        sites[p].append(np.asarray(off, dtype=np.float64))
+
+    out = ["HIERARCHY"]
+
+    def offset(v) -> str:
+        return "OFFSET " + " ".join(_fmt(float(x)) for x in v)
+
+    def joint(j: int, depth: int) -> None:
+        pad = "\t" * depth
+        out.append(f"{pad}{'ROOT' if sk.parents[j] < 0 else 'JOINT'} {sk.names[j]}")
+        out.append(pad + "{")
+        out.append(pad + "\t" + offset(sk.offsets[j]))
+        if sk.channels[j]:
+            out.append(f"{pad}\tCHANNELS {len(sk.channels[j])} {' '.join(sk.channels[j])}")
+        else:
+            out.append(f"{pad}\tCHANNELS 0")
+        for c in children[j]:
+            joint(c, depth + 1)
+        for off in sites[j]:
+            out.extend([pad + "\tEnd Site", pad + "\t{", pad + "\t\t" + offset(off), pad + "\t}"])
+        out.append(pad + "}")
+
+    for j in range(sk.n_joints):
+        if sk.parents[j] < 0:
+            joint(j, 0)
+    out.append("MOTION")
+    out.append(f"Frames: {values.shape[0]}")
+    out.append(f"Frame Time: {_fmt(float(motion.frame_time))}")
+    # The writer emits joints depth-first; if the skeleton's joint order is not
+    # depth-first (possible for skeletons built by hand), reorder the columns to match.
+    order = _depth_first(sk, children)
+    if order != list(range(sk.n_joints)):
+        starts = sk.channel_offsets()
+        cols = np.concatenate([np.arange(starts[j], starts[j + 1]) for j in order]).astype(np.int64)
+        values = values[:, cols]
+    return "\n".join(out) + "\n" + _format_rows(values)
+
+
+def _depth_first(sk: Skeleton, children: list[list[int]]) -> list[int]:
+    order: list[int] = []
+
+    def visit(j: int) -> None:
+        order.append(j)
+        for c in children[j]:
+            visit(c)
+
+    for j in range(sk.n_joints):
+        if sk.parents[j] < 0:
+            visit(j)
+    return order
+
+
+def write_bvh(motion: Motion, path) -> Path:
+    """Write ``motion`` as a BVH file, atomically.
+
+    Parameters
+    ----------
+    motion : Motion
+        A clip with a skeleton; ``values`` of shape (n_frames, n_channels) in degrees
+        and file length units, all finite.
+    path : str or path-like
+        Target file. It is written to a temporary file in the same directory, flushed to
+        disk and moved into place, so a failure never leaves a half-written target.
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Raises
+    ------
+    FormatError
+        If ``path`` is (or resolves to) ``motion.source``: the input is never replaced.
+    ValueError
+        If the motion has no skeleton or holds non-finite values.
+
+    Notes
+    -----
+    Indentation is one tab per level; joints, channels (in the same order) and End Sites
+    are as in the skeleton. Each value is printed as the shortest decimal that reads back
+    as the same float64 (``repr``, with a trailing ``.0`` dropped), so
+    ``read_bvh(write_bvh(read_bvh(f)))`` gives back every value exactly.
+    """
+    text = format_bvh(motion)
+    return atomic_write_text(path, text, protect=[motion.source] if motion.source else [])

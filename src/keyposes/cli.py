@@ -489,16 +489,23 @@ def _add_compare_options(p):
     _add_common(p)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors on one line (and exit code 2)."""
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"keyposes: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from keyposes import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="keyposes",
         description="Key frames from motion capture: the t-SNE characteristic curves of the paper, "
                     "the methods it compares with, and an optimal selector.",
     )
     parser.add_argument("--version", action="version", version=f"keyposes {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser("info", help="what is in motion files")
     p.add_argument("files", nargs="+", metavar="FILE", help="BVH, ASF/AMC (.amc beside its .asf) or C3D files")
@@ -566,7 +573,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version and usage errors
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     if getattr(args, "bvh", False) and not getattr(args, "out", None):
         parser.error("--bvh needs --out DIR")
     try:

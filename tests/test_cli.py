@@ -1,0 +1,164 @@
+"""The command line: exit codes, JSON on stdout only, one-line errors, outputs written."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from keyposes.cli import main
+
+INFO_FIELDS = {
+    "path", "format", "n_frames", "fps", "duration_s", "n_joints", "n_channels",
+    "rotation_orders", "length_unit", "cm_per_unit", "reference_frame", "n_markers",
+}
+
+
+def run(capsys, *argv):
+    code = main(list(map(str, argv)))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_info_json_on_the_sample(capsys, sample_bvh):
+    code, out, _ = run(capsys, "info", sample_bvh, "--json")
+    assert code == 0
+    (rec,) = json.loads(out)
+    assert INFO_FIELDS <= set(rec)
+    assert rec["n_frames"] == 344 and rec["n_joints"] == 31 and rec["n_channels"] == 96
+    assert rec["rotation_orders"] == ["ZYX"] and rec["length_unit"] == "cmu"
+    assert rec["reference_frame"] == 0 and rec["n_markers"] is None
+    assert rec["fps"] == pytest.approx(120, rel=1e-3)
+
+
+EXPECTED = {  # from ../shared/data/README.md
+    "cmu/13_29.bvh": (4593, 31, 96, 0),
+    "other/cmu_3dsmax_friendly/131_01.bvh": (994, 31, 96, None),
+    "other/cmu_daz_friendly/10_01.bvh": (802, 43, 132, 0),
+    "other/bandai_namco/dataset-1_walk_normal_001.bvh": (195, 22, 132, None),
+    "other/pymo/AV_8Walk_Meredith_HVHA_Rep1.bvh": (1064, 23, 72, None),
+}
+
+
+def test_info_json_on_every_shared_file(capsys, shared_data):
+    files = sorted(p for p in shared_data.rglob("*") if p.suffix in (".bvh", ".c3d", ".amc"))
+    code, out, _ = run(capsys, "info", "--json", *files)
+    assert code == 0
+    records = {Path(r["path"]).relative_to(shared_data).as_posix(): r for r in json.loads(out)}
+    assert len(records) == len(files)
+    for rec in records.values():
+        assert INFO_FIELDS <= set(rec)
+        assert rec["duration_s"] == pytest.approx(rec["n_frames"] / rec["fps"])
+    for name, (frames, joints, channels, ref) in EXPECTED.items():
+        r = records[name]
+        assert (r["n_frames"], r["n_joints"], r["n_channels"], r["reference_frame"]) == (frames, joints, channels, ref), name
+    assert set(records["other/cmu_3dsmax_friendly/131_01.bvh"]["rotation_orders"]) == {"ZYX", "ZXY"}
+    c3d = records["c3d/walkingOptiTrack.c3d"]
+    assert (c3d["n_frames"], c3d["n_markers"], c3d["n_joints"]) == (3361, 12, None)
+    assert c3d["fps"] == pytest.approx(160)
+    amc = records["asfamc/01_01.amc"]
+    assert amc["format"] == "asfamc" and amc["n_frames"] == 2751
+
+
+def test_extract_json_prints_only_json_and_writes_outputs(capsys, sample_bvh, tmp_path):
+    code, out, err = run(capsys, "extract", sample_bvh, "--embedding", "pca", "--json", "--out", tmp_path, "--bvh")
+    assert code == 0
+    rec = json.loads(out)  # stdout is one JSON object and nothing else
+    for field in ("source", "n_frames", "frames_used", "fps", "method", "embedding", "features", "params",
+                  "random_state", "keys", "n_keys", "compression_ratio", "errors", "seconds"):
+        assert field in rec
+    assert set(rec["errors"]) >= {"mae", "rmse", "max_abs", "max_abs_frame", "max_abs_channel"}
+    saved = json.loads((tmp_path / "02_01_walk.keys.json").read_text())
+    assert saved["keys"] == rec["keys"]
+    from keyposes.io import read
+
+    rebuilt = read(tmp_path / "02_01_walk.rebuilt.bvh")
+    assert rebuilt.n_frames == rec["frames_used"][1] - rec["frames_used"][0] + 1
+    assert "wrote" in err
+
+
+@pytest.mark.parametrize(
+    "argv, code",
+    [
+        (["extract", "{sample}", "--keys", "1"], 2),
+        (["extract", "{sample}", "--keys", "100000", "--method", "uniform"], 2),
+        (["extract", "{sample}", "--embedding", "umap"], 2),
+        (["extract", "{sample}", "--rate", "1.5"], 2),
+        (["extract", "{sample}", "--keys", "5", "--rate", "0.1"], 2),
+        (["extract", "{missing}"], 1),
+        (["extract", "{bad}"], 1),
+        (["info", "{bad}"], 1),
+    ],
+)
+def test_errors_are_one_line_with_the_right_exit_code(capsys, sample_bvh, tmp_path, argv, code):
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
+    fill = {"sample": sample_bvh, "missing": tmp_path / "nope.bvh", "bad": bad}
+    got, out, err = run(capsys, *[a.format(**fill) for a in argv])
+    assert got == code
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("keyposes: error:"), err
+    assert "Traceback" not in err and out == ""
+
+
+def test_bad_input_through_the_real_entry_point_has_no_traceback(tmp_path):
+    bad = tmp_path / "garbage.bvh"
+    bad.write_bytes(b"\x00\x01\x02 not a bvh")
+    p = subprocess.run([sys.executable, "-m", "keyposes", "info", str(bad)], capture_output=True, text=True)
+    assert p.returncode == 1
+    assert "Traceback" not in p.stderr and str(bad) in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+
+
+def test_convert_asfamc_to_bvh_and_never_over_the_input(capsys, shared_data, tmp_path):
+    asf, amc = shared_data / "asfamc" / "01.asf", shared_data / "asfamc" / "01_01.amc"
+    out = tmp_path / "01_01.bvh"
+    code, _, _ = run(capsys, "convert", asf, amc, "-o", out)
+    assert code == 0
+    from keyposes.io import read
+
+    assert read(out).n_frames == 2751
+    again = tmp_path / "copy.bvh"
+    assert run(capsys, "convert", out, "-o", again)[0] == 0
+    before = out.read_bytes()
+    code, _, err = run(capsys, "convert", out, "-o", out)
+    assert code != 0 and out.read_bytes() == before
+
+
+def test_compare_json_and_csv(capsys, sample_bvh):
+    argv = ["compare", sample_bvh, "--methods", "curves,uniform,optimal", "--embeddings", "pca,isomap"]
+    code, out, _ = run(capsys, *argv, "--json")
+    assert code == 0
+    (clip,) = json.loads(out)["clips"]
+    assert set(clip["results"]) == {"curves:pca", "curves:isomap", "uniform", "optimal"}
+    for r in clip["results"].values():
+        assert set(r) >= {"keys", "mae", "rmse", "max_abs", "position_mean_cm", "position_p99_cm",
+                          "position_max_cm", "seconds"}
+        assert len(r["keys"]) == clip["n_keys"]
+    code, out, _ = run(capsys, *argv, "--csv")
+    rows = out.strip().splitlines()
+    assert code == 0 and rows[0].startswith("source,method") and len(rows) == 5
+
+
+def test_demo_runs_on_the_bundled_sample(capsys, tmp_path):
+    code, out, _ = run(capsys, "demo", "--out", tmp_path / "demo", "--embedding", "pca")
+    assert code == 0
+    assert (tmp_path / "demo" / "02_01_walk.keys.json").is_file()
+    assert (tmp_path / "demo" / "02_01_walk.rebuilt.bvh").is_file()
+    assert "keys of 343 frames" in out
+
+
+def test_batch_reports_bad_files_and_keeps_going(capsys, sample_bvh, tmp_path):
+    src = tmp_path / "db"
+    (src / "a").mkdir(parents=True)
+    (src / "a" / "walk.bvh").write_bytes(sample_bvh.read_bytes())
+    (src / "broken.bvh").write_text("HIERARCHY\n")
+    out = tmp_path / "out"
+    code, stdout, _ = run(capsys, "batch", src, "--out", out, "--method", "uniform", "--rate", "0.05", "--json")
+    assert code == 1  # one input was bad
+    summary = json.loads(stdout)
+    assert summary["n_clips"] == 2 and summary["n_failed"] == 1
+    assert "broken.bvh" in summary["failed"][0]["error"]
+    assert (out / "a" / "walk.keys.json").is_file()
+    assert (out / "summary.csv").read_text().startswith("source,")

@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Clip", "FEATURES"]
+from keyposes.motion import Skeleton
+
+__all__ = ["FEATURES", "Clip"]
 
 FEATURES = ("channels", "positions", "quaternions")
 
@@ -37,6 +39,11 @@ class Clip:
         Frames per second.
     start : int
         Index in the file of this clip's frame 0.
+    skeleton : Skeleton or None
+        The hierarchy the channels drive (``None`` for marker data): needed to rebuild joint
+        positions from rebuilt channels.
+    cm_per_unit : float
+        Centimetres per file length unit of the position channels and offsets.
     """
 
     channels: np.ndarray
@@ -46,6 +53,8 @@ class Clip:
     joint_names: tuple[str, ...]
     fps: float
     start: int = 0
+    skeleton: Skeleton | None = None
+    cm_per_unit: float = 1.0
 
     @property
     def n_frames(self) -> int:

@@ -376,9 +376,9 @@ def read_asfamc(asf_path, amc_path, *, length_unit=None, frame_time: float = 1.0
     Parameters
     ----------
     asf_path, amc_path : str or Path
-    length_unit : str, optional
-        A name from ``keyposes.units.UNITS`` to override the unit the ASF implies
-        (``2.54 / length`` cm per unit; named ``"cmu"`` when ``length`` is 0.45).
+    length_unit : str or float, optional
+        A key of ``keyposes.units.UNITS`` or centimetres per unit, overriding the unit the ASF
+        states (``2.54 / length`` cm per unit; named ``"cmu"`` when ``length`` is 0.45).
     frame_time : float, default 1/120
         Seconds per frame (AMC files carry no rate; CMU captured at 120 fps).
 
@@ -442,19 +442,15 @@ def read_asfamc(asf_path, amc_path, *, length_unit=None, frame_time: float = 1.0
 
 
 def _length_unit(length_scale, length_unit, *, path):
-    try:
-        from keyposes.units import UNITS
-    except ImportError:  # the units module is optional for this reader
-        UNITS = {"cmu": _INCH_CM / 0.45, "cm": 1.0, "m": 100.0, "mm": 0.1, "in": _INCH_CM}
     if length_unit is not None:
-        if length_unit not in UNITS:
-            raise ValueError(f"unknown length unit {length_unit!r}; choose one of {', '.join(UNITS)}")
-        return length_unit, float(UNITS[length_unit])
-    if length_scale <= 0:
+        from keyposes.units import resolve_length_unit
+
+        return resolve_length_unit(length_unit, path=path)
+    if not length_scale > 0:
         raise FormatError(f"':units length' must be positive, found {length_scale}", path=path)
+    # Acclaim lengths are inches times the length factor
     cm = _INCH_CM / length_scale
-    if np.isclose(length_scale, 0.45):
-        return "cmu", cm
-    if np.isclose(length_scale, 1.0):
-        return "in", cm
-    return "unknown", cm
+    for name, value in (("cmu", _INCH_CM / 0.45), ("in", _INCH_CM)):
+        if np.isclose(cm, value, rtol=1e-6):
+            return name, value
+    return "custom", cm

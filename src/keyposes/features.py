@@ -1,0 +1,128 @@
+"""From a :class:`~keyposes.motion.Motion` to the per-frame arrays of a :class:`~keyposes.clip.Clip`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from keyposes.clip import Clip
+from keyposes.kinematics import joint_positions, local_quaternions
+from keyposes.motion import Motion
+from keyposes.rotations import make_continuous, unwrap_degrees
+
+__all__ = ["fill_gaps", "frames_used", "make_clip", "unwrapped_channels"]
+
+
+def unwrapped_channels(motion: Motion) -> np.ndarray:
+    """The file's channels with rotation columns unwrapped over time.
+
+    Parameters
+    ----------
+    motion : Motion
+
+    Returns
+    -------
+    ndarray of shape (n_frames, n_channels)
+        Rotation columns in degrees without 360-degree jumps (179 -> -179 becomes 179 -> 181;
+        the first frame keeps its value), position columns as in the file (file units).
+        Marker data is returned as it is.
+    """
+    values = np.array(motion.values, dtype=np.float64)
+    if motion.skeleton is None:
+        return values
+    rot = motion.skeleton.rotation_columns()
+    values[:, rot] = unwrap_degrees(values[:, rot])
+    return values
+
+
+def frames_used(motion: Motion, *, keep_reference_frame: bool = False, start=None, stop=None) -> tuple[int, int]:
+    """The file frame range ``[first, stop)`` a clip is made of.
+
+    The detected reference frame is left out when it is the first frame (unless
+    ``keep_reference_frame``); ``start`` and ``stop`` (file indices, Python slice semantics
+    with negatives counted from the end) narrow the range further.
+
+    Raises
+    ------
+    ValueError
+        If the range is empty.
+    """
+    n = motion.n_frames
+    first = 1 if (motion.reference_frame == 0 and not keep_reference_frame) else 0
+    lo, hi, _ = slice(start, stop).indices(n)
+    lo = max(lo, first)
+    if hi <= lo:
+        raise ValueError(f"no frames to use: frames {lo} to {hi - 1} of {n}")
+    return lo, hi
+
+
+def fill_gaps(x) -> np.ndarray:
+    """Fill NaN gaps by linear interpolation over time, holding the first and last samples.
+
+    Parameters
+    ----------
+    x : array_like of shape (n_frames, n_columns)
+
+    Returns
+    -------
+    ndarray of the same shape
+        A column with no finite sample at all stays NaN.
+    """
+    x = np.array(x, dtype=np.float64)
+    t = np.arange(x.shape[0])
+    for c in range(x.shape[1]):
+        ok = np.isfinite(x[:, c])
+        if ok.all() or not ok.any():
+            continue
+        # np.interp holds the end values outside the known samples, as wanted at the edges
+        x[~ok, c] = np.interp(t[~ok], t[ok], x[ok, c])
+    return x
+
+
+def make_clip(motion: Motion, *, keep_reference_frame: bool = False, start=None, stop=None) -> Clip:
+    """The arrays every embedding, selector and error measure works on.
+
+    Parameters
+    ----------
+    motion : Motion
+    keep_reference_frame : bool, default False
+        Keep a detected reference frame (T-pose) that is the first frame.
+    start, stop : int, optional
+        File frame indices narrowing the frames used to ``start .. stop - 1``.
+
+    Returns
+    -------
+    Clip
+        ``channels``: :func:`unwrapped_channels` of the frames used (unwrapped on those frames
+        only, so a dropped reference frame does not shift the unwrapping); ``positions``: world
+        joint positions in cm; ``quaternions``: local joint rotations made sign-continuous;
+        ``start``: file index of the first frame used. For marker data, ``channels`` are the
+        marker coordinates (file units) and ``positions`` the markers in cm, both gap-filled
+        by linear interpolation over time (ends held), and ``quaternions`` is ``None``.
+    """
+    lo, hi = frames_used(motion, keep_reference_frame=keep_reference_frame, start=start, stop=stop)
+    sub = motion.frames(lo, hi)
+    if motion.skeleton is None:
+        channels = fill_gaps(sub.values)
+        rotation_columns = np.zeros(channels.shape[1], dtype=bool)
+        positions = channels.reshape(channels.shape[0], -1, 3) * motion.cm_per_unit
+        quaternions = None
+        names = tuple(motion.markers) if motion.markers is not None else tuple(
+            f"marker{i}" for i in range(positions.shape[1])
+        )
+    else:
+        channels = unwrapped_channels(sub)
+        rotation_columns = motion.skeleton.rotation_columns()
+        positions = joint_positions(sub) * motion.cm_per_unit
+        quaternions = make_continuous(local_quaternions(sub))
+        names = tuple(motion.skeleton.names)
+    return Clip(
+        channels=channels,
+        rotation_columns=rotation_columns,
+        positions=positions,
+        quaternions=quaternions,
+        joint_names=names,
+        fps=motion.fps,
+        start=lo,
+        skeleton=motion.skeleton,
+        cm_per_unit=float(motion.cm_per_unit),
+    )

@@ -111,7 +111,7 @@ def _read_lines(path: str) -> list[str]:
         raise FormatError("is a directory, expected a BVH file", path=path) from None
     except FileNotFoundError:
         raise FormatError("no such file", path=path) from None
-    if not raw.strip():
+    if raw.isspace() or not raw:
         raise FormatError("file is empty, expected 'HIERARCHY'", path=path, line=1)
     nul = raw.find(b"\0")
     if nul >= 0:
@@ -121,7 +121,8 @@ def _read_lines(path: str) -> list[str]:
             line=_line_of_offset(raw, nul),
         )
     try:
-        text = raw.decode("utf-8-sig")
+        # Nearly every BVH file is ASCII, which decodes several times faster than UTF-8.
+        text = raw.decode("ascii") if raw.isascii() else raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise FormatError(
             f"byte 0x{raw[exc.start]:02x} at byte offset {exc.start} is not UTF-8 text, expected BVH text",
@@ -133,6 +134,11 @@ def _read_lines(path: str) -> list[str]:
         # numbers them, whatever mix of CRLF, LF and CR the converter left.
         text = text.replace("\r\n", "\n").replace("\r", "\n")
     return text.split("\n")
+
+
+def _last_line(lines: list[str]) -> int:
+    """Number of the file's last line (a final newline does not start another)."""
+    return len(lines) - 1 if len(lines) > 1 and lines[-1] == "" else len(lines)
 
 
 def _line_of_offset(raw: bytes, offset: int) -> int:
@@ -169,7 +175,7 @@ class _Tokens:
 
     def next(self, expected: str) -> str:
         if not self._fill():
-            raise FormatError(f"file ends, expected {expected}", path=self.path, line=len(self.lines))
+            raise FormatError(f"file ends, expected {expected}", path=self.path, line=_last_line(self.lines))
         return self.buf.pop(0)
 
     def rest_of_line(self) -> list[str]:
@@ -289,7 +295,7 @@ def _parse_header(lines: list[str], path: str):
         if not tok._fill():
             missing = "a 'Frames:' line" if frames is None else "a 'Frame Time:' line"
             raise FormatError(f"file ends, expected {missing} after MOTION (line {motion_line})",
-                              path=path, line=len(lines))
+                              path=path, line=_last_line(lines))
         text = " ".join(tok.rest_of_line())
         line = tok.line
         if (m := _FRAMES.fullmatch(text)) and frames is None:
@@ -360,7 +366,9 @@ def _parse_motion(lines, start, n_channels, n_declared, path, *, allow_truncated
                 # An all-comment block makes loadtxt warn "input contained no data";
                 # that case is handled below as zero frames.
                 warnings.simplefilter("ignore", UserWarning)
-                values = np.loadtxt(block, dtype=np.float64, comments="#", ndmin=2)
+                # Comment handling costs loadtxt a few percent; most files have none.
+                comments = "#" if any("#" in line for line in block) else None
+                values = np.loadtxt(block, dtype=np.float64, comments=comments, ndmin=2)
         except ValueError:
             values = None
     else:
@@ -381,7 +389,7 @@ def _parse_motion(lines, start, n_channels, n_declared, path, *, allow_truncated
                    f"{values.shape[0]} motion lines")
         if not allow_truncated:
             raise FormatError(message + " (pass allow_truncated=True to read them anyway)",
-                              path=path, line=len(lines))
+                              path=path, line=_last_line(lines))
         warnings.warn(f"{path}: {message}; reading the {values.shape[0]} frames present",
                       TruncatedMotionWarning, stacklevel=3)
     return values

@@ -1,0 +1,523 @@
+"""One self-contained HTML report: summary, figures and a skeleton player per clip.
+
+The file fetches nothing: figures are inline base64 PNG, the script and style sheet are
+inline, the data sits in ``<script type="application/json">`` blocks, and a
+Content-Security-Policy forbids any network access. Every string that came from a file
+(paths, joint and method names, settings) is escaped for where it is written: HTML text and
+attributes with :func:`html.escape`, JSON inside ``<script>`` with ``<``, ``>`` and ``&`` as
+``\\u003c``, ``\\u003e`` and ``\\u0026``.
+
+Inputs are the extractions and comparisons :mod:`keyposes.pipeline` returns (see
+:mod:`keyposes.plot` for the attributes used).
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import io
+import json
+import math
+import os
+import secrets
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["render_report", "write_report", "DEFAULT_PRIMARY", "MAX_PLAYER_FRAMES"]
+
+DEFAULT_PRIMARY = ("curves:tsne", "curves")
+"""Which result of a comparison the summary, figures and player show, in order of preference."""
+
+MAX_PLAYER_FRAMES = 1500
+"""Longer clips are subsampled for the player only (every key frame is always kept)."""
+
+CSP = ("default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
+       "script-src 'unsafe-inline'; base-uri 'none'; form-action 'none'")
+
+
+# --------------------------------------------------------------------------- escaping
+
+
+def _h(value) -> str:
+    """Escape for HTML text and double- or single-quoted attributes."""
+    return html.escape("" if value is None else str(value), quote=True)
+
+
+def script_json(obj) -> str:
+    """JSON safe to place inside a ``<script>`` element.
+
+    ``<``, ``>``, ``&`` and the JavaScript line separators are written as ``\\uXXXX``
+    escapes, so no string in the data can close the element or open a comment;
+    ``JSON.parse`` reads them back unchanged. Non-finite floats become ``null``.
+    """
+    text = json.dumps(_finite(obj), ensure_ascii=True, separators=(",", ":"), allow_nan=False)
+    return (text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+            .replace("\u2028", "\\u2028").replace("\u2029", "\\u2029"))
+
+
+def _finite(obj):
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _finite(obj.tolist())
+    if isinstance(obj, np.generic):
+        return _finite(obj.item())
+    return obj
+
+
+# --------------------------------------------------------------------------- inputs
+
+
+def _clip_name(obj) -> str:
+    return Path(str(getattr(obj, "source", None) or "clip")).name
+
+
+def _method_key(ex) -> str:
+    if ex.method == "curves" and getattr(ex, "embedding_name", None):
+        return f"curves:{ex.embedding_name}"
+    return str(ex.method)
+
+
+class _Clip:
+    """One clip of the report: its primary extraction and, if any, its comparison."""
+
+    def __init__(self, item, primary):
+        if hasattr(item, "results"):
+            self.comparison = item
+            results = dict(item.results)
+            if not results:
+                raise ValueError(f"comparison of {_clip_name(item)!r} has no results")
+            name = next((p for p in primary if p in results), None)
+            if name is None:
+                name = next((m for m in results if m.split(":")[0] in primary), next(iter(results)))
+            self.primary_name = name
+            self.ex = results[name]
+            self.results = results
+        else:
+            self.comparison = None
+            self.ex = item
+            self.primary_name = _method_key(item)
+            self.results = {self.primary_name: item}
+        self.name = _clip_name(self.ex)
+        self.source = str(getattr(self.ex, "source", "") or "")
+
+    def errors(self, ex=None):
+        ex = self.ex if ex is None else ex
+        rec = dict((getattr(ex, "record", None) or {}).get("errors", {}))
+        pe = np.asarray(ex.position_error, dtype=float)
+        ce = np.asarray(ex.channel_error, dtype=float)
+        rec.setdefault("mae", float(np.nanmean(ce)) if ce.size else float("nan"))
+        rec.setdefault("position_mean_cm", float(np.nanmean(pe)) if pe.size else float("nan"))
+        rec.setdefault("position_p99_cm", float(np.nanpercentile(pe, 99)) if pe.size else float("nan"))
+        rec.setdefault("position_max_cm", float(np.nanmax(pe)) if pe.size else float("nan"))
+        return rec
+
+
+def _row(clip: _Clip, ex, name):
+    rec = getattr(ex, "record", None) or {}
+    err = clip.errors(ex)
+    n_frames = int(np.asarray(ex.position_error).shape[0])
+    n_keys = int(len(ex.keys))
+    ratio = rec.get("compression_ratio", n_keys / max(1, n_frames))
+    return {
+        "clip": clip.name,
+        "method": name,
+        "frames": n_frames,
+        "keys": n_keys,
+        "ratio_pct": 100.0 * float(ratio),
+        "mae": err.get("mae"),
+        "rmse": err.get("rmse"),
+        "pos_mean": err.get("position_mean_cm"),
+        "pos_p99": err.get("position_p99_cm"),
+        "pos_max": err.get("position_max_cm"),
+        "worst_frame": err.get("position_max_frame"),
+        "worst_joint": err.get("position_max_joint"),
+        "seconds": rec.get("seconds"),
+    }
+
+
+def _sort_key_worst(row):
+    v = row["pos_max"] if row["pos_max"] is not None else row["mae"]
+    v = float("-inf") if v is None or not math.isfinite(float(v)) else float(v)
+    return -v
+
+
+def _num(v, fmt="{:.3g}") -> str:
+    if v is None:
+        return "-"
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return _h(v)
+    if not math.isfinite(f):
+        return "-"
+    return _h(fmt.format(f))
+
+
+# --------------------------------------------------------------------------- player data
+
+
+def player_data(ex, *, max_frames=MAX_PLAYER_FRAMES) -> dict:
+    """The JSON the player reads for one extraction.
+
+    Positions are rounded to 0.1 cm and stored as integers in tenths of a centimetre.
+    Clips longer than ``max_frames`` are subsampled evenly for the player; every key
+    frame is kept, so clicking a key always lands on it.
+
+    Returns
+    -------
+    dict
+        ``joint_names``, ``parents``, ``fps``, ``start``, ``frames`` (S,) 0-based,
+        ``step``, ``orig`` and ``rebuilt`` (S * n_joints * 3) ints or None, ``keys``,
+        ``pos_err`` (S,) cm, ``chan_err`` (S,), ``along`` [x, z], ``root`` (S * 2) the
+        root's ground position (x, z) in tenths of a cm (the camera follows it), ``method``.
+    """
+    from keyposes.plot import _camera_axes, _root_track, _side
+
+    P = np.asarray(ex.positions, dtype=float)
+    R = np.asarray(ex.rebuilt_positions, dtype=float) if ex.rebuilt_positions is not None else None
+    n = P.shape[0]
+    keys = np.asarray(ex.keys, dtype=np.int64)
+    step = max(1, int(math.ceil(n / max_frames)))
+    frames = np.union1d(np.arange(0, n, step), keys)
+    frames = np.union1d(frames, [n - 1]).astype(np.int64)
+    along, _ = _camera_axes(P, [_side(j) for j in ex.joint_names])
+
+    def tenths(a):
+        a = np.round(a[frames] * 10.0).reshape(-1)
+        if np.isfinite(a).all():
+            return a.astype(np.int64).tolist()
+        return [int(v) if math.isfinite(v) else None for v in a.tolist()]
+
+    def rounded(a, nd):
+        a = np.asarray(a, dtype=float)[frames]
+        return [round(v, nd) if math.isfinite(v) else None for v in a.tolist()]
+
+    return {
+        "joint_names": [str(j) for j in ex.joint_names],
+        "parents": [-1] * len(ex.joint_names) if ex.parents is None else [int(p) for p in np.asarray(ex.parents)],
+        "fps": float(ex.fps),
+        "start": int(ex.start),
+        "frames": frames.tolist(),
+        "step": step,
+        "orig": tenths(P),
+        "rebuilt": tenths(R) if R is not None else None,
+        "keys": keys.tolist(),
+        "pos_err": rounded(ex.position_error, 3),
+        "chan_err": rounded(ex.channel_error, 4),
+        "along": [float(along[0]), float(along[2])],
+        "root": np.round(_root_track(P)[frames][:, [0, 2]] * 10.0).astype(np.int64).reshape(-1).tolist(),
+        "method": _method_key(ex),
+    }
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _png_data_uri(fig, dpi=90) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _figures(clip: _Clip):
+    """(title, caption, data URI) per figure of one clip."""
+    from keyposes import plot
+
+    out = []
+    ex = clip.ex
+    if ex.Y is not None or ex.curves is not None:
+        ax = plot.plot_curves(ex)
+        out.append(("Characteristic curves", "The smoothed embedded coordinates over time (faint: unsmoothed); "
+                    "red dots mark the key frames on each curve (the paper's Figures 2-10).", _png_data_uri(ax.figure)))
+        ax = plot.plot_manifold(ex)
+        out.append(("Manifold", "The 3-D embedded trajectory coloured by frame; red dots are the key frames "
+                    "(Figures 11-19).", _png_data_uri(ax.figure)))
+    ax = plot.plot_poses(ex)
+    out.append(("Key poses", "Stick figures of the key poses in a fixed camera, spaced along the root path "
+                "(Figures 20-23).", _png_data_uri(ax.figure)))
+    fig = plot.plot_errors(ex, clip.comparison)
+    out.append(("Rebuild error", "Per-frame error of the clip rebuilt by linear interpolation between keys, in "
+                "channels and in joint positions (cm)" + ("; bottom: error against the number of keys for every "
+                                                            "method, the optimum dashed." if clip.comparison else "."),
+                _png_data_uri(fig)))
+    return out
+
+
+def _dataset_figures(clips):
+    from keyposes import plot
+
+    items = [c.comparison if c.comparison is not None else c.ex for c in clips]
+    out = []
+    ax = plot.plot_compression(items)
+    out.append(("Compression ratio", "Key frames as a share of the frames used, by clip and method (Figure 24).",
+                _png_data_uri(ax.figure)))
+    if any(c.comparison is not None for c in clips):
+        fig = plot.plot_mae(items)
+        out.append(("Mean absolute error by method", "The paper's MAE of the rebuilt clip for each method, "
+                    "one panel per clip (Figure 25).", _png_data_uri(fig)))
+    return out
+
+
+def _figure_html(title, caption, uri):
+    return (f'<figure><img src="{uri}" alt="{_h(title)}" loading="eager">'
+            f"<figcaption><strong>{_h(title)}.</strong> {_h(caption)}</figcaption></figure>")
+
+
+# --------------------------------------------------------------------------- sections
+
+
+_SUMMARY_COLS = (
+    ("clip", "clip", None), ("method", "method", None), ("frames", "frames", "{:.0f}"), ("keys", "keys", "{:.0f}"),
+    ("ratio_pct", "ratio (%)", "{:.2f}"), ("mae", "MAE", "{:.4g}"), ("pos_mean", "pos. mean (cm)", "{:.3g}"),
+    ("pos_p99", "pos. p99 (cm)", "{:.3g}"), ("pos_max", "pos. max (cm)", "{:.3g}"),
+    ("worst_frame", "worst frame", "{:.0f}"), ("worst_joint", "worst joint", None), ("seconds", "time (s)", "{:.2f}"),
+)
+
+
+def _table(rows, cols, *, link=None, mark=None):
+    head = "".join(f'<th class="{"num" if fmt else ""}" scope="col">{_h(label)}</th>' for _, label, fmt in cols)
+    body = []
+    for i, row in enumerate(rows):
+        cls = mark(i, row) if mark else ""
+        cells = []
+        for key, _, fmt in cols:
+            v = row.get(key)
+            if fmt:
+                cells.append(f'<td class="num">{_num(v, fmt)}</td>')
+            elif key == "clip" and link:
+                cells.append(f'<td><a href="#{_h(link(row))}">{_h(v)}</a></td>')
+            else:
+                cells.append(f"<td>{_h(v) if v is not None else '-'}</td>")
+        body.append(f'<tr class="{cls}" data-clip="{_h(row["clip"])}">' + "".join(cells) + "</tr>")
+    return (f'<div class="table-wrap"><table><thead><tr>{head}</tr></thead>'
+            f'<tbody>{"".join(body)}</tbody></table></div>')
+
+
+def _summary_section(clips, ids):
+    rows = sorted((_row(c, c.ex, c.primary_name) for c in clips), key=_sort_key_worst)
+    link = {c.name: ids[i] for i, c in enumerate(clips)}
+    table = _table(rows, _SUMMARY_COLS, link=lambda r: link.get(r["clip"], ""),
+                   mark=lambda i, r: "worst summary-row" if i == 0 and len(rows) > 1 else "summary-row")
+    n_frames = sum(r["frames"] for r in rows)
+    n_keys = sum(r["keys"] for r in rows)
+    pe = np.concatenate([np.asarray(c.ex.position_error, dtype=float) for c in clips]) if clips else np.zeros(0)
+    ce = np.concatenate([np.asarray(c.ex.channel_error, dtype=float) for c in clips]) if clips else np.zeros(0)
+    worst = rows[0] if rows else None
+    total = ""
+    if pe.size:
+        total = (
+            f'<p class="dataset">Over all {len(rows)} clip(s): {n_frames} frames, {n_keys} keys '
+            f"({100.0 * n_keys / max(1, n_frames):.2f}%), MAE {_num(np.nanmean(ce), '{:.4g}')}; per-frame mean joint "
+            f"position error: median {_num(np.nanmedian(pe))} cm, p99 {_num(np.nanpercentile(pe, 99))} cm. Worst single "
+            f"joint error {_num(worst['pos_max'])} cm in {_h(worst['clip'])} at frame {_num(worst['worst_frame'], '{:.0f}')}"
+            f" ({_h(worst['worst_joint'])}).</p>"
+        )
+    explain = (
+        '<p class="muted">Clips are sorted worst first by their largest joint position error. '
+        "<strong>MAE</strong>: the paper's mean absolute difference over all frames and channels between the clip "
+        "and the clip rebuilt by linear interpolation between the keys (degrees for rotations, file units for the "
+        "root translation). <strong>pos.</strong>: distance between original and rebuilt joint positions from "
+        "forward kinematics, in centimetres (per frame the mean over joints; mean and p99 over frames; max over "
+        "frames and joints, with the frame (file index) and joint where it occurs).</p>"
+    )
+    return f'<section id="summary"><h2>Summary</h2>{explain}{table}{total}</section>'
+
+
+_METHOD_COLS = (
+    ("method", "method", None), ("keys", "keys", "{:.0f}"), ("ratio_pct", "ratio (%)", "{:.2f}"),
+    ("mae", "MAE", "{:.4g}"), ("rmse", "RMSE", "{:.4g}"), ("pos_mean", "pos. mean (cm)", "{:.3g}"),
+    ("pos_p99", "pos. p99 (cm)", "{:.3g}"), ("pos_max", "pos. max (cm)", "{:.3g}"),
+    ("worst_frame", "worst frame", "{:.0f}"), ("worst_joint", "worst joint", None), ("seconds", "time (s)", "{:.2f}"),
+)
+
+
+def _player_html(pid, json_id, ex):
+    n_keys = len(ex.keys)
+    return f"""
+<div class="kp-player" id="{pid}" data-json="{json_id}" tabindex="0">
+  <canvas class="kp-canvas" width="960" height="420" role="img"
+    aria-label="skeleton player: original (dark) and rebuilt (orange) poses"></canvas>
+  <div class="kp-controls">
+    <button type="button" class="kp-play">Play</button>
+    <input type="range" class="kp-slider" min="0" max="0" value="0" step="1" aria-label="frame">
+    <span class="kp-readout">frame <output class="kp-frame">-</output> &middot; <output class="kp-time">0.00</output> s</span>
+    <label>speed <select class="kp-speed"><option value="0.25">0.25&times;</option><option value="0.5">0.5&times;</option>
+      <option value="1" selected>1&times;</option><option value="2">2&times;</option></select></label>
+    <label><input type="checkbox" class="kp-show-orig" checked><span class="legend-swatch" style="background:#333"></span>original</label>
+    <label><input type="checkbox" class="kp-show-rebuilt" checked><span class="legend-swatch" style="background:#ff7f0e"></span>rebuilt</label>
+  </div>
+  <div class="kp-timeline" title="position error over time; red marks are the {n_keys} key frames (click one to jump)">
+    <canvas class="kp-errcanvas"></canvas><div class="kp-cursor"></div>
+  </div>
+  <div class="kp-status"><span class="kp-keyflag">-</span> &middot; mean joint position error <output class="kp-poserr">-</output> cm
+    &middot; mean channel error <output class="kp-chanerr">-</output> &middot; worst joint <output class="kp-worst">-</output></div>
+</div>"""
+
+
+def _clip_section(i, clip, sid, *, figures, max_player_frames):
+    ex = clip.ex
+    parts = [f'<section class="clip" id="{sid}"><h2>{_h(clip.name)}</h2>']
+    n = int(np.asarray(ex.position_error).shape[0])
+    parts.append(
+        f'<p class="meta">source <code>{_h(clip.source)}</code> &middot; {_h(f"{float(ex.fps):g}")} fps'
+        f" &middot; {n} frames used, file frames {int(ex.start)}-{int(ex.start) + n - 1}"
+        f" &middot; shown: <strong>{_h(clip.primary_name)}</strong>, {len(ex.keys)} keys</p>"
+    )
+    if clip.comparison is not None:
+        rows = [_row(clip, r, name) for name, r in clip.results.items()]
+        rows.sort(key=lambda r: float("inf") if r["mae"] is None or not math.isfinite(float(r["mae"])) else float(r["mae"]))
+        parts.append("<h3>Methods at the same budget</h3>")
+        parts.append(_table(rows, _METHOD_COLS, mark=lambda j, r: "best" if j == 0 else ""))
+        parts.append('<p class="muted">Sorted by MAE, best first.</p>')
+    data = player_data(ex, max_frames=max_player_frames)
+    json_id = f"kp-data-{i}"
+    parts.append("<h3>Player</h3>")
+    note = (f" Subsampled for the player to every {data['step']}th frame plus every key frame "
+            f"({len(data['frames'])} of {len(ex.position_error)} frames); the figures and tables use all frames."
+            if data["step"] > 1 else "")
+    parts.append(
+        '<p class="muted">Original (dark) and rebuilt from the keys (orange), overlaid, camera following the root. '
+        "Click a red mark on the timeline to jump to that key frame; arrow keys step frames." + _h(note) + "</p>"
+    )
+    parts.append(_player_html(f"player-{i}", json_id, ex))
+    parts.append(f'<script type="application/json" id="{json_id}">{script_json(data)}</script>')
+    if figures:
+        parts.append("<h3>Figures</h3>")
+        parts.extend(_figure_html(*f) for f in _figures(clip))
+    parts.append("</section>")
+    return "\n".join(parts)
+
+
+def _kv(mapping):
+    items = []
+    for k, v in (mapping or {}).items():
+        text = v if isinstance(v, str) else json.dumps(_finite(v), sort_keys=True, default=str)
+        items.append(f"<dt>{_h(k)}</dt><dd>{_h(text)}</dd>")
+    return f'<dl class="kv">{"".join(items)}</dl>' if items else '<p class="muted">none given</p>'
+
+
+def _asset(name: str) -> str:
+    return resources.files("keyposes").joinpath("report_assets", name).read_text(encoding="utf-8")
+
+
+# --------------------------------------------------------------------------- public
+
+
+def render_report(items, *, settings: dict, versions: dict, title="keyposes report", figures=True,
+                  max_player_frames=MAX_PLAYER_FRAMES, primary=DEFAULT_PRIMARY, generated=None) -> str:
+    """The whole report as one HTML string.
+
+    Parameters
+    ----------
+    items : comparison or extraction, or a list of them
+        One clip each. For a comparison, the summary, player and figures show the result
+        named first in ``primary`` that it holds (else its first result), and a table
+        compares all its methods.
+    settings : dict
+        What produced the results (command line options, parameters); shown verbatim.
+    versions : dict
+        Package versions (keyposes, numpy, openTSNE, ...); shown verbatim.
+    title : str
+    figures : bool
+        Draw the figures (needs matplotlib, ``pip install keyposes[plot]``); without
+        matplotlib the report says they were left out.
+    max_player_frames : int
+        Longer clips are subsampled for the player only (keys always kept).
+    primary : sequence of str
+        Method names (or prefixes before ``:``) to show first, in order of preference.
+    generated : str, optional
+        Timestamp text; default: now, UTC.
+
+    Returns
+    -------
+    str
+        The HTML document. It loads nothing from the network.
+    """
+    if not isinstance(items, (list, tuple)):
+        items = [items]
+    if not items:
+        raise ValueError("nothing to report: give at least one extraction or comparison")
+    clips = [_Clip(item, tuple(primary)) for item in items]
+    # Sections in the summary's order: worst clip first.
+    order = sorted(range(len(clips)), key=lambda i: _sort_key_worst(_row(clips[i], clips[i].ex, clips[i].primary_name)))
+    clips = [clips[i] for i in order]
+    ids = [f"clip-{i}" for i in range(len(clips))]
+    figure_note = ""
+    if figures:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            figures = False
+            figure_note = '<p class="muted">Figures left out: matplotlib is not installed (pip install keyposes[plot]).</p>'
+    generated = generated or _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    toc = " ".join(f'<a href="#{sid}">{_h(c.name)}</a>' for sid, c in zip(ids, clips))
+    body = [
+        f"<header><h1>{_h(title)}</h1><p class=\"meta\">{len(clips)} clip(s) &middot; generated {_h(generated)}"
+        f" &middot; keyposes {_h((versions or {}).get('keyposes', '?'))}</p>"
+        f'<nav class="toc">clips: {toc} <a href="#settings">settings and versions</a></nav></header>',
+        _summary_section(clips, ids),
+        figure_note,
+    ]
+    if figures:
+        body.append('<section id="dataset-figures"><h2>All clips</h2>')
+        body.extend(_figure_html(*f) for f in _dataset_figures(clips))
+        body.append("</section>")
+    for i, (clip, sid) in enumerate(zip(clips, ids)):
+        body.append(_clip_section(i, clip, sid, figures=figures, max_player_frames=max_player_frames))
+    body.append(f'<section id="settings"><h2>Settings</h2>{_kv(settings)}<h2>Versions</h2>{_kv(versions)}</section>')
+    if any("cmu" in c.source.lower() for c in clips):
+        body.append('<footer><p class="muted">CMU clips: "The data used in this project was obtained from '
+                    'mocap.cs.cmu.edu. The database was created with funding from NSF EIA-0196217."</p></footer>')
+    return (
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+        f'<meta http-equiv="Content-Security-Policy" content="{CSP}">\n'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
+        f"<title>{_h(title)}</title>\n<style>\n{_asset('report.css')}\n</style>\n</head>\n<body>\n"
+        + "\n".join(body)
+        + f"\n<script>\n{_asset('player.js')}\n</script>\n</body>\n</html>\n"
+    )
+
+
+def _temp_beside(path: Path) -> Path:
+    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+
+
+def write_report(items, path, *, settings: dict, versions: dict, **options) -> Path:
+    """Render the report and write it atomically (temporary file beside ``path``, then rename).
+
+    Parameters
+    ----------
+    items : comparison or extraction, or a list of them
+    path : str or Path
+        Where to write; should end in ``.html``.
+    settings, versions : dict
+    **options
+        Passed to :func:`render_report`.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    if path.suffix.lower() not in (".html", ".htm"):
+        raise ValueError(f"a report is HTML: {path.name!r} should end in .html")
+    text = render_report(items, settings=settings, versions=versions, **options)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _temp_beside(path)
+    try:
+        with open(tmp, "x", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+

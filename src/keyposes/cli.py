@@ -348,7 +348,9 @@ def cmd_plot(args) -> int:
         comparisons = [run_compare(p, args, error_curves=(kind == "errors")) for p in args.files]
         if kind == "errors":
             c = comparisons[0]
-            lead = next(iter(c.results.values()))
+            # the paper's method leads, as in the report; else the first method asked for
+            lead = next((ex for name, ex in c.results.items() if name.startswith("curves")), None)
+            lead = lead or next(iter(c.results.values()))
             fig = plot.KINDS["errors"](lead, comparison=c)
         else:
             fig = plot.KINDS[kind](comparisons)
@@ -598,3 +600,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         _say("keyposes: interrupted")
         return 130
+    except BrokenPipeError:
+        # the reader of stdout went away (e.g. `| head`): not an error of ours
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK

@@ -12,11 +12,13 @@ Maaten's MATLAB ``tsne.m`` / ``tsne_p.m``, on MATLAB 7.12, which predates MATLAB
 from __future__ import annotations
 
 import warnings
-from typing import Any, Callable
+from collections.abc import Callable
+from itertools import pairwise
+from typing import Any
 
 import numpy as np
 
-__all__ = ["embed", "EMBEDDINGS", "TSNE_DEFAULTS", "PCA_DEFAULTS", "ISOMAP_DEFAULTS"]
+__all__ = ["EMBEDDINGS", "ISOMAP_DEFAULTS", "PCA_DEFAULTS", "TSNE_DEFAULTS", "embed", "embedding_params"]
 
 EMBEDDINGS = ("tsne", "pca", "isomap")
 
@@ -65,6 +67,44 @@ ISOMAP_DEFAULTS: dict[str, Any] = {
 }
 
 Progress = Callable[[int, int], Any]
+
+
+def embedding_params(method: str = "tsne", *, n_components: int = 3, **options) -> dict[str, Any]:
+    """The complete settings ``embed(X, method, n_components=..., **options)`` would use.
+
+    For recording beside results (JSON-friendly: an array ``initialization`` is recorded
+    as ``"array"``). ``progress`` is accepted and left out.
+
+    Returns
+    -------
+    dict
+        ``{"method": ..., "n_components": ..., <every setting of that method>}``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown method or option, as :func:`embed` would.
+    """
+    options = {k: v for k, v in options.items() if k != "progress"}
+    settings = _settings(method, options)
+    if method == "tsne":
+        init = settings.get("initialization", "pca")
+        settings["initialization"] = init if isinstance(init, str) else "array"
+    return {"method": method, "n_components": int(n_components), **settings}
+
+
+def _settings(method: str, options: dict) -> dict[str, Any]:
+    if method not in EMBEDDINGS:
+        raise ValueError(f"unknown embedding {method!r}; choose one of {', '.join(EMBEDDINGS)}")
+    defaults = {"tsne": TSNE_DEFAULTS, "pca": PCA_DEFAULTS, "isomap": ISOMAP_DEFAULTS}[method]
+    allowed = set(defaults) | ({"initialization"} if method == "tsne" else set())
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {', '.join(unknown)} for {method!r}; "
+            f"known: {', '.join(sorted(allowed))}"
+        )
+    return {**defaults, **options}
 
 
 def embed(
@@ -136,14 +176,7 @@ def embed(
     n_components = int(n_components)
     if n_components < 1:
         raise ValueError("n_components must be at least 1")
-    defaults = {"tsne": TSNE_DEFAULTS, "pca": PCA_DEFAULTS, "isomap": ISOMAP_DEFAULTS}[method]
-    unknown = sorted(set(options) - set(defaults) - ({"initialization"} if method == "tsne" else set()))
-    if unknown:
-        raise ValueError(
-            f"unknown option(s) {', '.join(unknown)} for {method!r}; "
-            f"known: {', '.join(sorted(defaults))}"
-        )
-    settings = {**defaults, **options}
+    settings = _settings(method, options)
     if X.shape[0] <= n_components:
         raise ValueError(
             f"need more frames than n_components={n_components} to embed, got {X.shape[0]}"
@@ -179,6 +212,7 @@ def _pca(X: np.ndarray, n_components: int, random_state) -> np.ndarray:
 
 
 def _isomap(X: np.ndarray, n_components: int, *, n_neighbors, max_fit_frames, n_jobs) -> np.ndarray:
+    from scipy.sparse import SparseEfficiencyWarning
     from sklearn.manifold import Isomap
 
     n_frames = X.shape[0]
@@ -200,6 +234,11 @@ def _isomap(X: np.ndarray, n_components: int, *, n_neighbors, max_fit_frames, n_
         # which is harmless at our sizes.
         warnings.filterwarnings(
             "ignore", message="The number of connected components", category=UserWarning
+        )
+        # ... and while joining them it edits a CSR matrix in place, which SciPy flags as
+        # slow; the edit is a handful of entries.
+        warnings.filterwarnings(
+            "ignore", message="Changing the sparsity structure", category=SparseEfficiencyWarning
         )
         Y_fit = model.fit_transform(X[fit_rows])
         if stride == 1:
@@ -292,7 +331,7 @@ def _tsne(
     # (100 and 250); openTSNE ties both to one switch, so run the phases one by one. The
     # optimiser's gains and update carry over between calls on the same embedding.
     switches = sorted({0, early_exaggeration_iter, min(int(momentum_switch_iter), max_iter), max_iter})
-    for begin, end in zip(switches[:-1], switches[1:]):
+    for begin, end in pairwise(switches):
         if end <= begin:
             continue
         callbacks = None

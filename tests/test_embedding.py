@@ -1,0 +1,196 @@
+"""Embeddings (keyposes.embedding): t-SNE with the paper's settings, PCA, Isomap."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from keyposes.embedding import (
+    EMBEDDINGS,
+    ISOMAP_DEFAULTS,
+    TSNE_DEFAULTS,
+    embed,
+    embedding_params,
+)
+
+# A short t-SNE run: the full 1000 iterations cost seconds even on a few hundred frames.
+FAST_TSNE = {"max_iter": 250, "early_exaggeration_iter": 50, "momentum_switch_iter": 100}
+
+
+def options_for(method):
+    return FAST_TSNE if method == "tsne" else {}
+
+
+def trefoil(n_frames=300, n_features=12, noise=0.02, seed=0):
+    """A smooth closed curve (a trefoil knot) embedded in n_features dimensions."""
+    rng = np.random.default_rng(seed)
+    s = np.linspace(0, 2 * np.pi, n_frames, endpoint=False)
+    curve = np.column_stack(
+        [np.sin(s) + 2 * np.sin(2 * s), np.cos(s) - 2 * np.cos(2 * s), -np.sin(3 * s)]
+    )
+    mix = rng.normal(size=(3, n_features))
+    return curve @ mix + noise * rng.normal(size=(n_frames, n_features))
+
+
+def neighbour_overlap(X, Y, k=10):
+    """Mean fraction of each point's k nearest neighbours in X that are also among its k in Y."""
+    nx = cKDTree(X).query(X, k + 1)[1][:, 1:]
+    ny = cKDTree(Y).query(Y, k + 1)[1][:, 1:]
+    return np.mean([len(set(a) & set(b)) / k for a, b in zip(nx, ny)])
+
+
+@pytest.mark.parametrize("method", EMBEDDINGS)
+def test_shape_centred_and_finite(method):
+    X = trefoil(200)
+    Y = embed(X, method, **options_for(method))
+    assert Y.shape == (200, 3)
+    assert Y.dtype == np.float64 and np.all(np.isfinite(Y))
+    np.testing.assert_allclose(Y.mean(axis=0), 0, atol=1e-9 * max(1.0, np.abs(Y).max()))
+    assert np.all(Y.std(axis=0) > 0)
+
+
+@pytest.mark.parametrize("method", EMBEDDINGS)
+def test_same_seed_same_result_and_input_untouched(method):
+    X = trefoil(150, seed=1)
+    before = X.copy()
+    a = embed(X, method, random_state=7, **options_for(method))
+    b = embed(X, method, random_state=7, **options_for(method))
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(X, before)
+
+
+@pytest.mark.parametrize("n_components", [1, 2])
+def test_other_dimensions(n_components):
+    X = trefoil(120)
+    for method in EMBEDDINGS:
+        assert embed(X, method, n_components=n_components, **options_for(method)).shape == (120, n_components)
+
+
+def test_tsne_keeps_neighbours():
+    X = trefoil(300)
+    Y = embed(X, "tsne", **FAST_TSNE)
+    kept = neighbour_overlap(X, Y)
+    # Random points would share about k / n = 3 % of neighbours.
+    assert kept > 0.6
+    # ... and neighbours in time (the curve's parameter) stay near in the embedding.
+    step = np.linalg.norm(np.diff(Y, axis=0), axis=1)
+    spread = np.linalg.norm(Y - Y.mean(axis=0), axis=1).mean()
+    assert np.median(step) < 0.1 * spread
+
+
+def test_tsne_defaults_are_the_papers():
+    assert TSNE_DEFAULTS["perplexity"] == 30
+    assert TSNE_DEFAULTS["max_iter"] == 1000
+    assert TSNE_DEFAULTS["early_exaggeration"] == 4 and TSNE_DEFAULTS["early_exaggeration_iter"] == 100
+    assert TSNE_DEFAULTS["n_jobs"] == 1 and TSNE_DEFAULTS["standardize"] is False
+
+
+def test_tsne_iterations_matter_and_zero_iterations_is_the_scaled_pca_start():
+    X = trefoil(150)
+    start = embed(X, "tsne", max_iter=0, early_exaggeration_iter=0)
+    # openTSNE's PCA initialisation: the first principal components, scaled to std 1e-4
+    assert start[:, 0].std() == pytest.approx(1e-4, rel=1e-3)
+    pca = embed(X, "pca")
+    for d in range(3):
+        assert abs(np.corrcoef(start[:, d], pca[:, d])[0, 1]) > 0.99
+    assert not np.allclose(embed(X, "tsne", **FAST_TSNE), start)
+
+
+def test_tsne_short_clip_lowers_the_perplexity_instead_of_failing():
+    Y = embed(trefoil(40), "tsne", **FAST_TSNE)
+    assert Y.shape == (40, 3) and np.all(np.isfinite(Y))
+
+
+def test_progress_is_reported_and_quiet_by_default(capsys):
+    calls = []
+    embed(trefoil(100), "tsne", progress=lambda i, n: calls.append((i, n)), progress_every=25, **FAST_TSNE)
+    iterations = [i for i, _ in calls]
+    assert all(n == 250 for _, n in calls)
+    assert iterations == sorted(iterations) and iterations[-1] == 250
+    assert {25, 50, 75, 100, 125} <= set(iterations), "counted across the exaggeration and momentum phases"
+    embed(trefoil(100), "tsne", **FAST_TSNE)
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == ""
+    done = []
+    embed(trefoil(100), "pca", progress=lambda i, n: done.append((i, n)))
+    assert done == [(1, 1)]
+
+
+def test_standardize_makes_the_result_independent_of_column_units():
+    X = trefoil(150)
+    scaled = X * np.array([1000.0, 0.001] + [1.0] * (X.shape[1] - 2))
+    a = embed(X, "pca", standardize=True)
+    b = embed(scaled, "pca", standardize=True)
+    np.testing.assert_allclose(np.abs(a), np.abs(b), atol=1e-8)
+    raw = embed(scaled, "pca")
+    # without it the 1000x column dominates the first component
+    assert abs(np.corrcoef(raw[:, 0], scaled[:, 0])[0, 1]) > 0.999
+
+
+def test_standardize_tolerates_constant_columns():
+    X = np.column_stack([trefoil(100), np.full(100, 5.0)])
+    assert np.all(np.isfinite(embed(X, "pca", standardize=True)))
+
+
+def test_pca_components_are_ordered_by_variance():
+    var = embed(trefoil(200), "pca").var(axis=0)
+    assert np.all(np.diff(var) <= 0)
+
+
+def test_isomap_long_clips_are_fitted_on_a_subsample():
+    X = trefoil(400, noise=0.0)
+    Y = embed(X, "isomap", max_fit_frames=100)
+    assert Y.shape == (400, 3) and np.all(np.isfinite(Y))
+    # frames placed by transform() land between their fitted neighbours in time
+    step = np.linalg.norm(np.diff(Y, axis=0), axis=1)
+    assert np.median(step) < 0.1 * np.linalg.norm(Y, axis=1).mean()
+    assert ISOMAP_DEFAULTS["max_fit_frames"] >= 4000  # the long CMU clips fit whole
+
+
+def test_isomap_bad_neighbours_are_refused():
+    with pytest.raises(ValueError, match="n_neighbors"):
+        embed(trefoil(50), "isomap", n_neighbors=50)
+
+
+def test_unknown_method_lists_the_choices():
+    with pytest.raises(ValueError, match="tsne, pca, isomap"):
+        embed(trefoil(50), "umap")
+
+
+def test_unknown_option_is_refused():
+    with pytest.raises(ValueError, match="perplexity"):
+        embed(trefoil(50), "tsne", perplexty=30)
+    with pytest.raises(ValueError, match="unknown option"):
+        embed(trefoil(50), "pca", n_neighbors=5)
+
+
+@pytest.mark.parametrize("bad", [np.zeros(10), np.full((20, 3), np.nan)])
+def test_bad_input_is_refused(bad):
+    with pytest.raises(ValueError):
+        embed(bad, "pca")
+
+
+@pytest.mark.slow
+def test_tsne_on_the_sample_walk_keeps_neighbours(sample_bvh):
+    from keyposes import features, io
+
+    X = features.make_clip(io.read(sample_bvh)).feature_matrix("channels")
+    Y = embed(X, "tsne")
+    assert neighbour_overlap(X, Y) > 0.5
+    # the walk is periodic: the embedding is a closed-ish loop, consecutive frames stay close
+    step = np.linalg.norm(np.diff(Y, axis=0), axis=1)
+    assert np.quantile(step, 0.95) < 0.1 * np.ptp(Y, axis=0).max()
+
+
+def test_embedding_params_record_the_effective_settings():
+    import json
+
+    params = embedding_params("tsne", perplexity=20, progress=print)
+    assert params["method"] == "tsne" and params["n_components"] == 3
+    assert params["perplexity"] == 20 and params["max_iter"] == TSNE_DEFAULTS["max_iter"]
+    assert "progress" not in params
+    json.dumps(params)
+    assert embedding_params("isomap")["n_neighbors"] == ISOMAP_DEFAULTS["n_neighbors"]
+    with pytest.raises(ValueError, match="unknown option"):
+        embedding_params("pca", perplexity=30)

@@ -144,10 +144,13 @@ def _embedding_options(args) -> dict:
         "learning_rate": "learning_rate",
         "early_exaggeration": "early_exaggeration",
         "early_exaggeration_iter": "early_exaggeration_iter",
-        "n_iter": "n_iter",
+        "max_iter": "max_iter",
         "n_jobs": "n_jobs",
     }
-    return {k: getattr(args, a) for k, a in names.items() if getattr(args, a, None) is not None}
+    opts = {k: getattr(args, a) for k, a in names.items() if getattr(args, a, None) is not None}
+    if getattr(args, "standardize", False):
+        opts["standardize"] = True
+    return opts
 
 
 def _selector_options(args) -> dict:
@@ -166,12 +169,16 @@ class _Progress:
         self.label = label
         self.tty = sys.stderr.isatty()
         self.last = 0.0
+        self.finished = False
 
     def __call__(self, iteration: int, n_iterations: int) -> None:
         now = time.monotonic()
         done = iteration >= n_iterations
+        if done and self.finished:
+            return
         if not done and now - self.last < (0.2 if self.tty else 5.0):
             return
+        self.finished = done
         self.last = now
         msg = f"{self.label}: t-SNE iteration {iteration}/{n_iterations}"
         if self.tty:
@@ -458,13 +465,23 @@ def _add_common(p, *, budget=True):
         p.add_argument("--error-measure", default="position_max_cm",
                        choices=("position_max_cm", "position_p99_cm", "position_mean_cm", "max_abs", "mae"),
                        help="the error --max-error limits (default: %(default)s)")
-    t = p.add_argument_group("t-SNE settings (defaults: the paper's, see docs/method.md)")
-    t.add_argument("--perplexity", type=float, default=None, help="perplexity (default: 30)")
-    t.add_argument("--learning-rate", type=float, default=None, help="learning rate")
-    t.add_argument("--early-exaggeration", type=float, default=None, help="early exaggeration factor")
-    t.add_argument("--early-exaggeration-iter", type=int, default=None, help="iterations of early exaggeration")
-    t.add_argument("--n-iter", type=int, default=None, help="iterations after early exaggeration")
-    t.add_argument("--n-jobs", type=int, default=None, help="threads for t-SNE (results are reproducible for a fixed value)")
+    from keyposes.embedding import TSNE_DEFAULTS as T
+
+    t = p.add_argument_group("t-SNE settings (defaults: the reference MATLAB schedule the paper ran, "
+                             "see docs/method.md)")
+    t.add_argument("--perplexity", type=float, default=None, help=f"perplexity (default: {T['perplexity']:g})")
+    t.add_argument("--learning-rate", type=float, default=None,
+                   help=f"learning rate, openTSNE units (default: {T['learning_rate']:g}, MATLAB's 500)")
+    t.add_argument("--early-exaggeration", type=float, default=None,
+                   help=f"early exaggeration factor (default: {T['early_exaggeration']:g})")
+    t.add_argument("--early-exaggeration-iter", type=int, default=None,
+                   help=f"iterations of early exaggeration (default: {T['early_exaggeration_iter']})")
+    t.add_argument("--max-iter", type=int, default=None,
+                   help=f"iterations in all, early exaggeration included (default: {T['max_iter']})")
+    t.add_argument("--n-jobs", type=int, default=None,
+                   help=f"t-SNE threads; results are bitwise reproducible for a fixed value (default: {T['n_jobs']})")
+    t.add_argument("--standardize", action="store_true",
+                   help="scale every feature column to unit variance before embedding (default: raw, as the paper)")
 
 
 def _add_extract_options(p):
@@ -475,9 +492,9 @@ def _add_extract_options(p):
                    help="embedding for the curves method (default: %(default)s)")
     p.add_argument("--kinds", default=None,
                    help="candidate kinds of the curves method, comma-separated: extrema, inflections, zero_crossings "
-                        "(default: see docs/method.md)")
+                        "(default: all three)")
     p.add_argument("--min-gap", type=float, default=None, metavar="SECONDS",
-                   help="candidates of the curves method closer than this are fused (default: see docs/method.md)")
+                   help="candidates of the curves method closer than this are fused, seconds (default: 0.15)")
     _add_common(p)
 
 

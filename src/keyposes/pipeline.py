@@ -308,11 +308,11 @@ def _run(
     keep_reference_frame: bool,
     selector_options: Mapping,
 ) -> Extraction:
-    t0 = time.perf_counter()
     options = dict(selector_options)
     uses_embedding = method == "curves"
     if uses_embedding:
-        embeddings.get(features, embedding)  # timed apart: recorded in params
+        embeddings.get(features, embedding)  # timed apart (it may be shared): added below
+    t0 = time.perf_counter()
     select = _selector(clip, method, embeddings, embedding=embedding, features=features, options=options)
     if max_error is not None:
         from keyposes.selection.budget import fewest_keys

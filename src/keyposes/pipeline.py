@@ -569,7 +569,14 @@ def _error_curves(clip, cache, results, sel_opts, *, features) -> dict:
     out = {}
     for name, ex in results.items():
         method, _, emb = name.partition(":")
-        select = _selector(clip, method, cache, embedding=emb or "tsne", features=features,
-                           options=sel_opts.get(method, {}))
+        opts = sel_opts.get(method, {})
+        if method == "optimal" and not opts:
+            # one dynamic programme gives the optimum for every count at once
+            from keyposes.selection.optimal import optimal_path
+
+            path = optimal_path(clip.channels, max_keys=int(counts[-1]))
+            select = path.keys
+        else:
+            select = _selector(clip, method, cache, embedding=emb or "tsne", features=features, options=opts)
         out[name] = (counts, np.array([mae(select(int(n))) for n in counts]))
     return out

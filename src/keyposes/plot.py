@@ -43,6 +43,7 @@ __all__ = [
     "method_label",
     "KINDS",
     "SAVE_FORMATS",
+    "plot_error_curves",
 ]
 
 SAVE_FORMATS = (".png", ".svg", ".pdf")
@@ -543,6 +544,17 @@ def _nanstat(fn, a, *args):
     """``fn`` over the finite values of ``a`` (NaN where there are none), without warnings."""
     a = np.asarray(a, dtype=float)
     return float(fn(a, *args)) if np.isfinite(a).any() else float("nan")
+
+
+def plot_error_curves(comparison, *, ax=None, fig=None):
+    """Error (MAE of the paper's linear rebuild) against the number of keys, every method.
+
+    ``comparison`` needs ``error_curves`` (``pipeline.compare(..., error_curves=True)``);
+    the optimum is dashed. Returns the Axes.
+    """
+    ax = _target_axes(ax, fig, (7.5, 4.5))
+    _plot_error_curves(comparison, ax)
+    return ax
 
 
 def _plot_error_curves(comparison, ax):

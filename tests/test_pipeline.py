@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from keyposes import metrics
 from keyposes.features import make_clip
 from keyposes.io import read
 from keyposes.pipeline import compare, evaluate, extract, resolve_count

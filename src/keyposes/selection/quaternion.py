@@ -1,0 +1,191 @@
+"""Key frames by quaternion distance (Shen, Sun & Pan 2004).
+
+The distance of two poses is ``D(a, b) = sum_j w_j 2 arccos |<q_j(a), q_j(b)>|`` (radians)
+over the joints' local rotations, plus optionally ``translation_weight * |p(a) - p(b)|`` for
+the root position (cm). Walking forward from frame 0, frame ``t`` becomes a key as soon as
+``D(t, last key) > delta``; the last frame is always a key. A count is met by bisecting
+``delta``; see :func:`select` for what happens where the count jumps past it.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from keyposes.selection.uniform import check_n_keys
+
+__all__ = ["frame_distance", "joint_weights", "select", "threshold_keys"]
+
+
+@numba.njit(cache=True)
+def _distance(q, p, w, tw, a, b):
+    d = 0.0
+    for j in range(q.shape[1]):
+        dot = abs(q[a, j, 0] * q[b, j, 0] + q[a, j, 1] * q[b, j, 1]
+                  + q[a, j, 2] * q[b, j, 2] + q[a, j, 3] * q[b, j, 3])
+        d += w[j] * 2.0 * np.arccos(min(dot, 1.0))
+    if tw != 0.0:
+        dx = p[a, 0] - p[b, 0]
+        dy = p[a, 1] - p[b, 1]
+        dz = p[a, 2] - p[b, 2]
+        d += tw * np.sqrt(dx * dx + dy * dy + dz * dz)
+    return d
+
+
+@numba.njit(cache=True)
+def _walk(q, p, w, tw, delta):
+    """Keys of the forward walk for one threshold, and D(key, previous key) for each."""
+    n = q.shape[0]
+    keys = np.empty(n, dtype=np.int64)
+    jump = np.empty(n)
+    keys[0] = 0
+    jump[0] = np.inf
+    m = 1
+    last = 0
+    for t in range(1, n - 1):
+        d = _distance(q, p, w, tw, t, last)
+        if d > delta:
+            keys[m] = t
+            jump[m] = d
+            m += 1
+            last = t
+    keys[m] = n - 1
+    jump[m] = np.inf
+    return keys[: m + 1], jump[: m + 1]
+
+
+def _unit(q):
+    q = np.asarray(q, dtype=np.float64)
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(norm == 0) or not np.all(np.isfinite(norm)):
+        raise ValueError("quaternions must be finite and non-zero")
+    return np.ascontiguousarray(q / norm)
+
+
+def joint_weights(parents, *, falloff: float = 0.5) -> np.ndarray:
+    """Weights that fall off down the hierarchy: ``falloff ** depth`` (root depth 0).
+
+    Parameters
+    ----------
+    parents : array_like of shape (n_joints,), int
+        Parent of each joint, ``-1`` for the root, parents before children.
+    """
+    parents = np.asarray(parents, dtype=np.int64)
+    depth = np.zeros(parents.shape[0])
+    for j, p in enumerate(parents):
+        depth[j] = 0 if p < 0 else depth[p] + 1
+    return falloff ** depth
+
+
+def _weights(weights, n_joints, parents, falloff):
+    if weights is None:
+        return np.ones(n_joints)
+    if isinstance(weights, str):
+        if weights != "hierarchy":
+            raise ValueError(f"weights must be None, 'hierarchy' or an array, got {weights!r}")
+        if parents is None:
+            raise ValueError("weights='hierarchy' needs parents= (the skeleton's parent array)")
+        w = joint_weights(parents, falloff=falloff)
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+    if w.shape != (n_joints,) or np.any(w < 0) or not np.all(np.isfinite(w)):
+        raise ValueError(f"weights must be {n_joints} finite non-negative numbers")
+    return w
+
+
+def frame_distance(clip, a: int, b: int, *, weights=None, parents=None, falloff: float = 0.5,
+                   translation_weight: float = 0.0) -> float:
+    """``D(a, b)`` of two frames of ``clip`` (radians, plus ``translation_weight`` per cm)."""
+    q = _quaternions(clip)
+    w = _weights(weights, q.shape[1], _parents(clip, parents), falloff)
+    return float(_distance(q, np.ascontiguousarray(clip.positions[:, 0, :], dtype=np.float64), w,
+                           float(translation_weight), int(a), int(b)))
+
+
+def _parents(clip, parents):
+    """The parent array given, else the clip's skeleton's."""
+    if parents is None and getattr(clip, "skeleton", None) is not None:
+        return clip.skeleton.parents
+    return parents
+
+
+def _quaternions(clip):
+    if clip.quaternions is None:
+        raise ValueError("the quaternion selector needs joint rotations; this clip is marker "
+                         "data (quaternions is None): use another selector")
+    return _unit(clip.quaternions)
+
+
+def threshold_keys(clip, delta: float, *, weights=None, parents=None, falloff: float = 0.5,
+                   translation_weight: float = 0.0) -> np.ndarray:
+    """The keys of the forward walk with threshold ``delta`` (the original algorithm)."""
+    q = _quaternions(clip)
+    w = _weights(weights, q.shape[1], _parents(clip, parents), falloff)
+    p = np.ascontiguousarray(clip.positions[:, 0, :], dtype=np.float64)
+    return _walk(q, p, w, float(translation_weight), float(delta))[0]
+
+
+def select(clip, *, n_keys: int, weights=None, parents=None, falloff: float = 0.5,
+           translation_weight: float = 0.0, n_iter: int = 64) -> np.ndarray:
+    """Exactly ``n_keys`` keys by the quaternion-distance walk.
+
+    ``delta`` is bisected between 0 and an upper bound of every distance (where the walk
+    keeps only the two ends). The count is not strictly monotone in ``delta`` (a later key
+    moves when an earlier one does), so the bisection keeps a threshold ``lo`` with at least
+    ``n_keys`` keys and ``hi`` with fewer. When no threshold gives the count exactly, the
+    walk at ``lo`` is trimmed: the interior keys with the smallest jump ``D(key, previous
+    key)`` (the least change when they were taken) are dropped, ties to the later key.
+
+    Parameters
+    ----------
+    clip : keyposes.clip.Clip
+        Needs ``quaternions`` (local joint rotations); marker data raises ``ValueError``.
+    n_keys : int
+        ``2 <= n_keys <= clip.n_frames``.
+    weights : None, "hierarchy" or array_like of shape (n_joints,)
+        Per-joint weights ``w_j``: 1 for every joint by default (the source gives no table);
+        ``"hierarchy"`` is ``falloff ** depth`` (``parents`` default to the clip's skeleton's).
+    parents : array_like of shape (n_joints,), optional
+        The skeleton's parent array (a Clip does not carry one).
+    falloff : float
+        Weight ratio from a joint to its children for ``"hierarchy"``.
+    translation_weight : float
+        Radians per cm of root displacement added to ``D``; 0 by default, as in the
+        source's distance, which compares rotations only.
+    n_iter : int
+        Bisection steps (64 reaches adjacent floating-point thresholds).
+
+    Returns
+    -------
+    keys : ndarray of shape (n_keys,), int64
+    """
+    q = _quaternions(clip)
+    n = q.shape[0]
+    n_keys = check_n_keys(n_keys, n)
+    w = _weights(weights, q.shape[1], _parents(clip, parents), falloff)
+    tw = float(translation_weight)
+    if tw < 0:
+        raise ValueError("translation_weight must be >= 0")
+    p = np.ascontiguousarray(clip.positions[:, 0, :], dtype=np.float64)
+    lo = -1.0  # D >= 0 > lo: every frame is a key
+    span = np.ptp(p, axis=0) if tw else np.zeros(3)
+    hi = np.pi * w.sum() + tw * float(np.linalg.norm(span)) + 1.0
+    keys_lo, jump_lo = _walk(q, p, w, tw, lo)
+    if keys_lo.shape[0] == n_keys:
+        return keys_lo
+    for _ in range(n_iter):
+        mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            break
+        keys, jump = _walk(q, p, w, tw, mid)
+        if keys.shape[0] == n_keys:
+            return keys
+        if keys.shape[0] > n_keys:
+            lo, keys_lo, jump_lo = mid, keys, jump
+        else:
+            hi = mid
+    # trim the walk at lo (more keys than asked) by the smallest jumps
+    interior = np.arange(1, keys_lo.shape[0] - 1)
+    order = np.lexsort((-interior, jump_lo[interior]))  # smallest jump first, later first on ties
+    drop = interior[order[: keys_lo.shape[0] - n_keys]]
+    return np.delete(keys_lo, drop)

@@ -1,0 +1,74 @@
+"""Error budgets: the fewest keys whose rebuild error stays within a limit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from keyposes.selection import budget, greedy, optimal
+from keyposes.selection.optimal import brute_force_keys, objective_value
+
+
+@pytest.fixture(scope="module")
+def channels(sample_bvh):
+    from keyposes import features, io
+
+    return features.make_clip(io.read(sample_bvh)).channels
+
+
+def mae(X, keys):
+    """The paper's error: mean absolute channel error of the linear rebuild."""
+    t = np.arange(X.shape[0])
+    rebuilt = np.column_stack([np.interp(t, keys, X[keys, c]) for c in range(X.shape[1])])
+    return float(np.mean(np.abs(X - rebuilt)))
+
+
+@pytest.mark.parametrize("search", ["bisect", "scan"])
+def test_keys_meet_the_budget_and_a_looser_budget_needs_fewer(channels, search):
+    n = channels.shape[0]
+    counts = []
+    for limit in (0.5, 1.0, 3.0):
+        keys = budget.fewest_keys(lambda k: greedy.greedy_keys(channels, k), lambda k: mae(channels, k),
+                                  limit, n_max=n, search=search)
+        assert mae(channels, keys) <= limit
+        assert keys[0] == 0 and keys[-1] == n - 1
+        # one key fewer fails (bisect: it was examined; scan: every smaller count failed)
+        assert mae(channels, greedy.greedy_keys(channels, keys.shape[0] - 1)) > limit
+        counts.append(keys.shape[0])
+    assert counts[0] > counts[1] > counts[2]
+
+
+def test_scan_finds_the_first_count_even_when_the_error_is_not_monotone():
+    X = np.array([[0.0], [1.0], [-1.0], [0.0], [0.0]])
+    errors = {k: brute_force_keys(X, k)[1] for k in range(2, 6)}
+    select = lambda k: brute_force_keys(X, k)[0]
+    error = lambda keys: objective_value(X, keys)
+    limit = errors[2]
+    keys = budget.fewest_keys(select, error, limit, n_max=5, search="scan")
+    assert keys.shape[0] == 2
+
+
+def test_unreachable_budget_and_bad_arguments(channels):
+    select = lambda k: greedy.greedy_keys(channels, k)
+    with pytest.raises(ValueError, match="exceed"):
+        budget.fewest_keys(select, lambda k: mae(channels, k), 1e-6, n_max=10)
+    with pytest.raises(ValueError, match="n_min"):
+        budget.fewest_keys(select, lambda k: 0.0, 1.0, n_min=5, n_max=3)
+    with pytest.raises(ValueError, match="search"):
+        budget.fewest_keys(select, lambda k: 0.0, 1.0, n_max=3, search="linear")
+
+
+def test_exact_budgets_for_the_optimal_selector(channels):
+    X = channels[:120]
+    keys = budget.fewest_keys_max_error(X, 5.0)  # degrees / file units, any channel, any frame
+    assert objective_value(X, keys, objective="max", norm="linf") <= 5.0
+    fewer = budget.fewest_keys_max_error(X, 10.0)
+    assert fewer.shape[0] < keys.shape[0]
+    path = optimal.optimal_path(X, max_keys=keys.shape[0], objective="max", norm="linf")
+    assert path.errors[keys.shape[0] - 1] > 5.0  # the optimum with one key fewer misses it
+    assert np.all(path.errors[2:keys.shape[0]] > 5.0)  # and so does every smaller count
+    sse_path = optimal.optimal_path(X, max_keys=30)
+    limit = sse_path.errors[12] * 1.0000001
+    keys = budget.fewest_keys_sse(X, limit, n_max=30)
+    assert objective_value(X, keys) <= limit * (1 + 1e-9)
+    assert np.all(sse_path.errors[2:keys.shape[0]] > limit)

@@ -162,3 +162,24 @@ def test_batch_reports_bad_files_and_keeps_going(capsys, sample_bvh, tmp_path):
     assert "broken.bvh" in summary["failed"][0]["error"]
     assert (out / "a" / "walk.keys.json").is_file()
     assert (out / "summary.csv").read_text().startswith("source,")
+
+
+def test_plot_writes_each_kind_of_figure(capsys, sample_bvh, tmp_path):
+    fast = ["--embedding", "pca", "--embeddings", "pca", "--methods", "curves,uniform,optimal", "--quiet"]
+    for kind in ("curves", "manifold", "poses", "errors", "compression", "mae"):
+        out = tmp_path / f"{kind}.png"
+        code, _, err = run(capsys, "plot", sample_bvh, "--kind", kind, "-o", out, *fast)
+        assert code == 0, err
+        assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    code, _, err = run(capsys, "plot", sample_bvh, "--kind", "curves", "-o", tmp_path / "x.gif", *fast)
+    assert code == 2 and not (tmp_path / "x.gif").exists()
+
+
+def test_report_is_one_self_contained_file(capsys, sample_bvh, tmp_path):
+    out = tmp_path / "report.html"
+    code, _, err = run(capsys, "report", sample_bvh, "-o", out, "--methods", "curves,uniform,optimal",
+                       "--embeddings", "pca", "--quiet")
+    assert code == 0, err
+    html = out.read_text()
+    assert "02_01_walk" in html and "<canvas" in html
+    assert "http://" not in html and "https://" not in html

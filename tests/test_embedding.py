@@ -145,7 +145,27 @@ def test_isomap_long_clips_are_fitted_on_a_subsample():
     # frames placed by transform() land between their fitted neighbours in time
     step = np.linalg.norm(np.diff(Y, axis=0), axis=1)
     assert np.median(step) < 0.1 * np.linalg.norm(Y, axis=1).mean()
-    assert ISOMAP_DEFAULTS["max_fit_frames"] >= 4000  # the long CMU clips fit whole
+    assert ISOMAP_DEFAULTS["max_fit_frames"] >= 1200  # the paper's clips (<= 1199 frames) fit whole
+
+
+def test_isomap_is_reproducible_and_leaves_the_global_generator_alone():
+    X = trefoil(300)
+    np.random.seed(123)
+    before = np.random.get_state()[1].copy()
+    a = embed(X, "isomap")
+    assert np.array_equal(np.random.get_state()[1], before)
+    np.random.seed(7)
+    b = embed(X, "isomap")
+    np.testing.assert_array_equal(a, b)
+
+
+def test_pca_matches_scikit_learn():
+    from sklearn.decomposition import PCA
+
+    X = trefoil(200)
+    ours = embed(X, "pca")
+    ref = PCA(n_components=3).fit_transform(X)
+    np.testing.assert_allclose(np.abs(ours), np.abs(ref), atol=1e-9)
 
 
 def test_isomap_bad_neighbours_are_refused():

@@ -83,7 +83,8 @@ def extract_file(path: str | Path, settings: Mapping, out_path: str | Path | Non
     settings = dict(settings)
     length_unit = settings.pop("length_unit", None)
     emb = dict(settings.pop("embedding_options", {}) or {})
-    emb.setdefault("n_jobs", 1)
+    if settings.get("method", "curves") == "curves" and settings.get("embedding", "tsne") == "tsne":
+        emb.setdefault("n_jobs", 1)
     t0 = time.perf_counter()
     try:
         motion = read(path, length_unit=length_unit)

@@ -350,6 +350,8 @@ def cmd_plot(args) -> int:
     from keyposes import plot
 
     out = Path(args.output)
+    if out.suffix.lower() not in plot.SAVE_FORMATS:
+        raise UsageError(f"the figure must be a {', '.join(plot.SAVE_FORMATS)} file, got {out}")
     kind = args.kind
     if kind in ("compression", "mae", "errors"):
         comparisons = [run_compare(p, args, error_curves=(kind == "errors")) for p in args.files]
@@ -375,9 +377,11 @@ def cmd_report(args) -> int:
     from keyposes import report
     from keyposes.versions import versions
 
+    out = Path(args.output)
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise UsageError(f"the report must be an .html file, got {out}")
     comparisons = [run_compare(p, args, error_curves=True) for p in args.files]
     settings = {k: v for k, v in vars(args).items() if k not in ("func", "files", "output")}
-    out = Path(args.output)
     report.write_report(comparisons, out, settings=settings, versions=versions())
     _say(f"wrote {out}")
     return EXIT_OK
@@ -441,6 +445,9 @@ def cmd_batch(args) -> int:
 
 
 # ---------------------------------------------------------------- parser
+FILE_HELP = "a BVH file, an .amc file (with its .asf beside it) or a C3D file"
+
+
 def _add_common(p, *, budget=True):
     p.add_argument("--length-unit", default=None, metavar="UNIT",
                    help="length unit of the file: cmu, cm, m, mm, in, or centimetres per unit as a number "
@@ -452,7 +459,7 @@ def _add_common(p, *, budget=True):
                    help="how joint positions (errors in cm, rebuilt BVH) are rebuilt from the keys: slerp of joint "
                         "rotations or linear interpolation of channels; channel errors always use the paper's linear "
                         "rebuild (default: %(default)s)")
-    p.add_argument("--random-state", type=int, default=0, help="seed of the t-SNE embedding (default: %(default)s)")
+    p.add_argument("--random-state", type=int, default=0, metavar="S", help="seed of the t-SNE embedding (default: %(default)s)")
     p.add_argument("--keep-reference-frame", action="store_true",
                    help="keep the converter's T-pose first frame (default: left out, as in the paper)")
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
@@ -539,7 +546,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_convert)
 
     p = sub.add_parser("extract", help="key frames of one clip, with the rebuilt clip's errors")
-    p.add_argument("file", metavar="FILE")
+    p.add_argument("file", metavar="FILE", help=FILE_HELP)
     _add_extract_options(p)
     p.add_argument("--out", default=None, metavar="DIR", help="write DIR/<stem>.keys.json (and .rebuilt.bvh with --bvh)")
     p.add_argument("--bvh", action="store_true", help="also write the clip rebuilt from its keys (needs --out)")
@@ -547,14 +554,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_extract)
 
     p = sub.add_parser("compare", help="every method at the same number of keys (the paper's Tables 1 and 2)")
-    p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("files", nargs="+", metavar="FILE", help=FILE_HELP)
     _add_compare_options(p)
     p.add_argument("--json", action="store_true", help="print a JSON object with one entry per clip")
     p.add_argument("--csv", action="store_true", help="print CSV, one row per clip and method")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("plot", help="the paper's figures for a clip (or several, for compression and mae)")
-    p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("files", nargs="+", metavar="FILE", help=FILE_HELP)
     p.add_argument("--kind", required=True, choices=("curves", "manifold", "poses", "errors", "compression", "mae"),
                    help="which figure")
     p.add_argument("-o", "--output", required=True, help="image file: .png, .svg or .pdf")
@@ -566,7 +573,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("report", help="one self-contained HTML report with figures and a skeleton player")
-    p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("files", nargs="+", metavar="FILE", help=FILE_HELP)
     p.add_argument("-o", "--output", required=True, help="the HTML file to write")
     _add_compare_options(p)
     p.set_defaults(func=cmd_report)

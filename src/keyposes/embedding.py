@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
+from contextlib import contextmanager
 from itertools import pairwise
 from typing import Any
 
@@ -55,13 +56,16 @@ TSNE_DEFAULTS: dict[str, Any] = {
 #: Defaults of ``embed(X, "pca")``.
 PCA_DEFAULTS: dict[str, Any] = {"standardize": False}
 
-#: Defaults of ``embed(X, "isomap")``. ``max_fit_frames``: Isomap holds several dense
-#: (n x n) float64 matrices (geodesic distances, centred kernel): 5000 frames is about
-#: 200 MB each. Longer clips are fitted on every k-th frame (at most ``max_fit_frames``) and
-#: the remaining frames are placed with ``Isomap.transform``.
+#: Defaults of ``embed(X, "isomap")``. ``max_fit_frames``: Isomap's geodesic distances
+#: come from one Dijkstra search per fitted frame, O(n^2 log n) time and several dense
+#: (n x n) float64 matrices (200 MB each at 5000 frames): 4.4 s for the 4592 frames of
+#: CMU 13_29. Longer clips than ``max_fit_frames`` are fitted on every k-th frame (at most
+#: ``max_fit_frames``; at 120 fps a stride of 2 or 3 still samples the motion at 40-60 Hz)
+#: and the remaining frames are placed with ``Isomap.transform`` (geodesics through their
+#: fitted neighbours), which keeps a long clip's Isomap run near a second.
 ISOMAP_DEFAULTS: dict[str, Any] = {
     "n_neighbors": 10,
-    "max_fit_frames": 5000,
+    "max_fit_frames": 2000,
     "standardize": False,
     "n_jobs": None,
 }
@@ -153,7 +157,7 @@ def embed(
         ``initialization`` (``"pca"`` default, ``"random"``, or an array of shape
         (n_frames, n_components)); ``progress_every``.
 
-        Isomap: ``n_neighbors`` (default 10), ``max_fit_frames`` (default 5000),
+        Isomap: ``n_neighbors`` (default 10), ``max_fit_frames`` (default 2000),
         ``n_jobs``.
 
     Returns
@@ -205,10 +209,26 @@ def _standardize(X: np.ndarray) -> np.ndarray:
 
 
 def _pca(X: np.ndarray, n_components: int, random_state) -> np.ndarray:
-    from sklearn.decomposition import PCA
-
+    # numpy's SVD rather than scikit-learn's PCA: the same numbers (checked to 1e-12 on
+    # CMU 13_29), without the 2 s it takes to import scikit-learn, which is more than the
+    # PCA itself. Signs follow scikit-learn's convention (the largest loading of each
+    # component positive), so the result is deterministic.
     n_components = min(n_components, *X.shape)
-    return PCA(n_components=n_components, random_state=random_state).fit_transform(X)
+    Xc = X - X.mean(axis=0)
+    U, S, Vt = np.linalg.svd(Xc, full_matrices=False)
+    signs = np.sign(Vt[np.arange(Vt.shape[0]), np.argmax(np.abs(Vt), axis=1)])
+    signs[signs == 0] = 1.0
+    return (U[:, :n_components] * S[:n_components]) * signs[:n_components]
+
+
+@contextmanager
+def _seeded_global_rng(seed: int):
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
 
 
 def _isomap(X: np.ndarray, n_components: int, *, n_neighbors, max_fit_frames, n_jobs) -> np.ndarray:
@@ -223,12 +243,15 @@ def _isomap(X: np.ndarray, n_components: int, *, n_neighbors, max_fit_frames, n_
         raise ValueError("max_fit_frames must be an int larger than n_neighbors + 1")
     stride = int(np.ceil(n_frames / max_fit_frames))
     fit_rows = np.arange(0, n_frames, stride)
-    # Dense eigensolver: ARPACK starts from an unseeded random vector in scikit-learn's
-    # KernelPCA, which would make the result vary in the last digits between runs.
+    # ARPACK (3 eigenvectors of the kernel, 0.4 s at 4592 frames, against 10 s for the dense
+    # solver). scikit-learn's Isomap does not pass a seed to its KernelPCA, whose ARPACK start
+    # vector then comes from NumPy's global generator: seed that for the fit and restore it,
+    # so the result is the same on every run and the caller's global state is untouched.
     model = Isomap(
-        n_neighbors=n_neighbors, n_components=n_components, eigen_solver="dense", n_jobs=n_jobs
+        n_neighbors=n_neighbors, n_components=n_components, eigen_solver="arpack",
+        path_method="D", n_jobs=n_jobs,
     )
-    with warnings.catch_warnings():
+    with _seeded_global_rng(0), warnings.catch_warnings():
         # A motion clip's neighbour graph can split where the performer pauses or jumps;
         # scikit-learn then joins the pieces itself and warns that this "might be slow",
         # which is harmless at our sizes.

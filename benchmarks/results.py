@@ -163,6 +163,18 @@ def main(argv=None) -> int:
              "(RMSE), not the MAE, so another method can have a smaller MAE; no method has a smaller RMSE "
              "(next table).\n")
 
+    L.append("### Why the paper's errors are larger\n")
+    L.append("Our MAEs are several times smaller than the paper's for every method. The paper does not say "
+             "how it treated angles. If the file's Euler values are interpolated and compared as they are, "
+             "without unwrapping (a 179 to -179 step interpolated through 0) and without comparing angles "
+             "modulo 360, the same keys give these MAEs (same counts as above):\n")
+    L.append("| method | " + " | ".join(cat for cat, _, _ in rows) + " |")
+    L.append("|---" * (len(rows) + 1) + "|")
+    for name in ("curves:tsne", "quaternion", "saliency", "uniform"):
+        L.append(f"| {name} (raw values) | " + " | ".join(f"{naive_mae(c, name):.4f}" for _, _, c in rows) + " |")
+    L.append("\nThat reading moves the numbers toward the paper's on some clips and not on others; "
+             "the paper's numbers cannot be reproduced exactly without its code.\n")
+
     L.append("## Distance from the optimum\n")
     L.append("RMSE of each method divided by the optimal RMSE at the same count (1.00 = optimal; the optimum "
              "minimises exactly this, so no entry is below 1).\n")
@@ -217,6 +229,23 @@ def main(argv=None) -> int:
     args.out.write_text(text)
     say(f"wrote {args.out} in {seconds:.0f} s")
     return 0
+
+
+def naive_mae(c, name) -> float:
+    """MAE of a rebuild that interpolates and compares the file's raw values (no unwrapping)."""
+    import numpy as np
+
+    from keyposes.io import read
+
+    ex = c.results[name]
+    motion = _MOTIONS.get(c.source) or _MOTIONS.setdefault(c.source, read(c.source))
+    X = motion.values[ex.start: ex.start + len(ex.positions)]
+    t = np.arange(X.shape[0])
+    Xr = np.column_stack([np.interp(t, ex.keys, X[ex.keys, j]) for j in range(X.shape[1])])
+    return float(np.abs(Xr - X).mean())
+
+
+_MOTIONS: dict = {}
 
 
 def own_ratio(ex) -> str:

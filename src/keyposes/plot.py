@@ -24,13 +24,15 @@ JSON record and the HTML player show.
 
 from __future__ import annotations
 
+import io
 import os
-import secrets
 import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
+
+from keyposes.io._atomic import atomic_write_bytes
 
 __all__ = [
     "plot_curves",
@@ -767,21 +769,10 @@ def save(fig, path, *, dpi=120):
             f"cannot save a figure as {path.name!r}: the suffix must be one of {', '.join(SAVE_FORMATS)}"
         )
     figure = getattr(fig, "figure", fig) if not hasattr(fig, "savefig") else fig
+    buf = io.BytesIO()
+    figure.savefig(buf, format=suffix[1:], dpi=dpi, metadata=_metadata(suffix))
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temp_beside(path)
-    try:
-        with open(tmp, "xb") as fh:
-            figure.savefig(fh, format=suffix[1:], dpi=dpi, metadata=_metadata(suffix))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def _temp_beside(path: Path) -> Path:
-    """A fresh name in the same directory (so the rename is atomic); created with the umask."""
-    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 def _metadata(suffix):

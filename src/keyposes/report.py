@@ -19,12 +19,12 @@ import html
 import io
 import json
 import math
-import os
-import secrets
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
+
+from keyposes.io._atomic import atomic_write_text
 
 __all__ = ["render_report", "write_report", "DEFAULT_PRIMARY", "MAX_PLAYER_FRAMES"]
 
@@ -486,10 +486,6 @@ def render_report(items, *, settings: dict, versions: dict, title="keyposes repo
     )
 
 
-def _temp_beside(path: Path) -> Path:
-    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-
-
 def write_report(items, path, *, settings: dict, versions: dict, **options) -> Path:
     """Render the report and write it atomically (temporary file beside ``path``, then rename).
 
@@ -511,13 +507,6 @@ def write_report(items, path, *, settings: dict, versions: dict, **options) -> P
         raise ValueError(f"a report is HTML: {path.name!r} should end in .html")
     text = render_report(items, settings=settings, versions=versions, **options)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temp_beside(path)
-    try:
-        with open(tmp, "x", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, text)
     return path
 

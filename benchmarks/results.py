@@ -170,10 +170,14 @@ def main(argv=None) -> int:
              "modulo 360, the same keys give these MAEs (same counts as above):\n")
     L.append("| method | " + " | ".join(cat for cat, _, _ in rows) + " |")
     L.append("|---" * (len(rows) + 1) + "|")
+    change = 0.0
     for name in ("curves:tsne", "quaternion", "saliency", "uniform"):
-        L.append(f"| {name} (raw values) | " + " | ".join(f"{naive_mae(c, name):.4f}" for _, _, c in rows) + " |")
-    L.append("\nThat reading moves the numbers toward the paper's on some clips and not on others; "
-             "the paper's numbers cannot be reproduced exactly without its code.\n")
+        raw = [naive_mae(c, name) for _, _, c in rows]
+        change = max([change] + [abs(r / c.record["results"][name]["mae"] - 1) for r, (_, _, c) in zip(raw, rows)])
+        L.append(f"| {name} (raw values) | " + " | ".join(f"{v:.4f}" for v in raw) + " |")
+    L.append(f"\nThat reading changes the MAE by at most {100 * change:.1f} % (the CMU channels rarely cross "
+             "+-180 degrees), so the handling of angles does not explain the gap; the paper gives too little "
+             "(no units, no per-channel scaling, no code) to say what does.\n")
 
     L.append("## Distance from the optimum\n")
     L.append("RMSE of each method divided by the optimal RMSE at the same count (1.00 = optimal; the optimum "

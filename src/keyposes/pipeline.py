@@ -241,9 +241,10 @@ def _extraction(
 ) -> Extraction:
     curves_y = None
     if Y is not None:
-        from keyposes.selection.curves import characteristic_curves
+        from keyposes.selection.curves import DEFAULT_SMOOTHING, characteristic_curves
 
-        curves_y = characteristic_curves(Y, fps=clip.fps, **{k: v for k, v in params.get("selector", {}).items() if k == "smoothing"})
+        smoothing = params["selector"].get("smoothing", DEFAULT_SMOOTHING)
+        curves_y = characteristic_curves(Y, fps=clip.fps, smoothing=smoothing)
     errors = _file_errors(ev.errors, clip.start)
     if isinstance(errors.get("max_abs_channel"), (int, np.integer)):
         errors["max_abs_channel"] = motion.channel_names[errors["max_abs_channel"]]

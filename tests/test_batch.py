@@ -1,6 +1,7 @@
 """Many clips at once: the same records whatever the executor; bad files reported, not fatal."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -70,3 +71,14 @@ def test_summary_puts_the_worst_clip_first(database):
     worst = [r["position_max_cm"] for r in s["clips"]]
     assert worst == sorted(worst, reverse=True)
     assert s["n_keys"] == 16 and s["position_max_cm_percentiles"]["100"] == worst[0]
+
+
+def test_clips_sharing_a_stem_keep_apart(tmp_path, sample_bvh):
+    src = tmp_path / "db"
+    src.mkdir()
+    (src / "walk.bvh").write_bytes(sample_bvh.read_bytes())
+    (src / "walk.BVH").write_bytes(sample_bvh.read_bytes())
+    files = [src / "walk.bvh", src / "walk.BVH"]
+    records = run_batch(files, {"method": "uniform", "n_keys": 5}, out_dir=tmp_path / "out")
+    outputs = {r["output"] for r in records}
+    assert len(outputs) == 2 and all(Path(o).is_file() for o in outputs)

@@ -183,3 +183,67 @@ def test_report_is_one_self_contained_file(capsys, sample_bvh, tmp_path):
     html = out.read_text()
     assert "02_01_walk" in html and "<canvas" in html
     assert "http://" not in html and "https://" not in html
+
+
+def one_line_error(err):
+    lines = err.strip().splitlines()
+    return len(lines) == 1 and lines[0].startswith("keyposes: error:") and "Traceback" not in err
+
+
+def test_outputs_under_a_file_or_in_a_new_folder(capsys, sample_bvh, tmp_path):
+    blocker = tmp_path / "in.bvh"
+    blocker.write_bytes(sample_bvh.read_bytes())
+    code, _, err = run(capsys, "convert", blocker, "-o", blocker / "x.bvh")
+    assert code in (1, 2) and one_line_error(err) and ".tmp" not in err
+    code, _, err = run(capsys, "extract", blocker, "--method", "uniform", "--keys", "5", "--out", blocker)
+    assert code == 2 and one_line_error(err)
+    code, _, err = run(capsys, "plot", blocker, "--kind", "curves", "--embedding", "pca", "-o", blocker / "x.png")
+    assert code in (1, 2) and one_line_error(err)
+    assert run(capsys, "convert", blocker, "-o", tmp_path / "new" / "deeper" / "x.bvh")[0] == 0
+
+
+def test_a_failing_command_writes_nothing(capsys, shared_data, tmp_path):
+    c3d = shared_data / "c3d" / "walkingOptiTrack.c3d"
+    out = tmp_path / "ex"
+    code, _, err = run(capsys, "extract", c3d, "--method", "uniform", "--keys", "10", "--out", out, "--bvh")
+    assert code == 2 and one_line_error(err) and "no skeleton" in err
+    assert not any(out.rglob("*"))
+
+
+def test_marker_data_compares_without_the_rotation_method(capsys, shared_data):
+    c3d = shared_data / "c3d" / "walkingOptiTrack.c3d"
+    code, out, err = run(capsys, "compare", c3d, "--embeddings", "pca", "--keys", "40", "--json", "--quiet")
+    assert code == 0, err
+    (clip,) = json.loads(out)["clips"]
+    assert "quaternion" not in clip["results"] and "quaternion" in clip["skipped"]
+    assert {"uniform", "optimal", "curves:pca"} <= set(clip["results"])
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["compare", "{sample}", "--keys-from", "optimal", "--keys", "5"],
+        ["compare", "{sample}", "--methods", "", "--keys", "5"],
+        ["compare", "{sample}", "--methods", "uniform,magic", "--keys", "5"],
+        ["extract", "{sample}", "--kinds", "foo"],
+        ["extract", "{sample}", "--kinds", ""],
+        ["extract", "{sample}", "--min-gap", "-1"],
+        ["extract", "{sample}", "--bvh"],
+    ],
+)
+def test_settings_are_checked_before_any_work(capsys, sample_bvh, argv):
+    code, out, err = run(capsys, *[a.format(sample=sample_bvh) for a in argv])
+    assert code == 2 and one_line_error(err) and out == ""
+
+
+def test_info_takes_a_skeleton_with_its_motion_and_truncated_files_on_request(capsys, shared_data, sample_bvh, tmp_path):
+    asf, amc = shared_data / "asfamc" / "01.asf", shared_data / "asfamc" / "01_01.amc"
+    code, out, _ = run(capsys, "info", asf, amc, "--json")
+    assert code == 0 and json.loads(out)[0]["n_frames"] == 2751
+    cut = tmp_path / "cut.bvh"
+    cut.write_text("\n".join(sample_bvh.read_text().splitlines()[:-10]) + "\n")
+    code, _, err = run(capsys, "info", cut)
+    assert code == 1 and one_line_error(err)
+    code, out, err = run(capsys, "info", cut, "--allow-truncated", "--json")
+    assert code == 0 and json.loads(out)[0]["n_frames"] == 334
+    assert err.strip().startswith("keyposes: warning:") and len(err.strip().splitlines()) == 1

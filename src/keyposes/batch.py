@@ -148,6 +148,12 @@ def run_batch(
         raise ValueError(f"jobs must be at least 1, got {jobs}")
     root = _common_root(paths)
     outs = [None if out_dir is None else _output_path(p, root, Path(out_dir)) for p in paths]
+    if out_dir is not None:
+        # clips that share a stem in one folder (walk.bvh, walk.amc) keep their suffix
+        taken: dict[Path, int] = {}
+        for o in outs:
+            taken[o] = taken.get(o, 0) + 1
+        outs = [o.with_name(f"{p.name}.keys.json") if taken[o] > 1 else o for p, o in zip(paths, outs)]
     results: list[dict | None] = [None] * len(paths)
 
     def done(i, rec):

@@ -28,10 +28,52 @@ def _say(*parts) -> None:
     print(*parts, file=sys.stderr)
 
 
-def _read(path, *, amc=None, length_unit=None, allow_truncated=False):
+def _read(path, args, *, amc=None):
+    """Read one clip with the command's reading options (``--length-unit``, ``--asf``,
+    ``--allow-truncated``); a truncated file's warning becomes one line on stderr."""
+    import warnings
+
     from keyposes.io import read
 
-    return read(path, amc=amc, length_unit=length_unit, allow_truncated=allow_truncated)
+    asf = getattr(args, "asf", None)
+    if asf is not None and amc is None and Path(path).suffix.lower() == ".amc":
+        path, amc = asf, path
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        motion = read(path, amc=amc, length_unit=getattr(args, "length_unit", None),
+                      allow_truncated=getattr(args, "allow_truncated", False))
+    for w in caught:
+        _say(f"keyposes: warning: {w.message}")
+    return motion
+
+
+def _read_all(paths, args) -> list:
+    """Every clip read before any is processed, so a bad file late in a list fails fast."""
+    return [_read(p, args) for p in paths]
+
+
+def _check_out_dir(out_dir) -> Path | None:
+    """Make ``out_dir`` (if given) before any work, or say in one line why it cannot be."""
+    if out_dir is None:
+        return None
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UsageError(f"--out {out_dir}: is a file; give a folder for the outputs")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot make the output folder: {exc.strerror}", str(out_dir)) from None
+    return out_dir
+
+
+def _check_list(text: str, choices, option: str) -> list[str]:
+    items = _split(text)
+    if not items:
+        raise UsageError(f"{option} needs at least one of: {', '.join(choices)}")
+    unknown = [i for i in items if i not in choices]
+    if unknown:
+        raise UsageError(f"{option}: unknown {', '.join(map(repr, unknown))}; choose from {', '.join(choices)}")
+    return items
 
 
 def _dump(obj) -> str:
@@ -79,9 +121,16 @@ def info_record(motion) -> dict:
 
 
 def cmd_info(args) -> int:
+    files = list(args.files)
+    asfs = [f for f in files if Path(f).suffix.lower() == ".asf"]
+    if asfs and any(Path(f).suffix.lower() == ".amc" for f in files) and args.asf is None:
+        if len(asfs) > 1:
+            raise UsageError("give one .asf skeleton for the .amc files (or --asf SKELETON)")
+        args.asf = asfs[0]  # `keyposes info 01.asf 01_01.amc`: the skeleton of the motion
+        files = [f for f in files if f not in asfs]
     records = []
-    for path in args.files:
-        records.append(info_record(_read(path, length_unit=args.length_unit)))
+    for path in files:
+        records.append(info_record(_read(path, args)))
     if args.json:
         print(_dump(records))
         return EXIT_OK
@@ -91,6 +140,7 @@ def cmd_info(args) -> int:
             f"{r['n_joints']} joints, {r['n_channels']} channels, rotation orders {'/'.join(r['rotation_orders']) or '-'}"
             if r["n_joints"] is not None
             else f"{r['n_markers']} markers"
+            + (f" ({sum(r['meta']['gaps'].values())} samples missing)" if r["meta"].get("gaps") else "")
         )
         print(
             f"{r['path']}: {r['format']}, {r['n_frames']} frames at {r['fps']:.6g} fps "
@@ -111,14 +161,15 @@ def cmd_convert(args) -> int:
             raise UsageError("two inputs must be an .asf skeleton and an .amc motion")
         asf = next(p for p in inputs if p.suffix.lower() == ".asf")
         amc = next(p for p in inputs if p.suffix.lower() == ".amc")
-        motion = _read(asf, amc=amc, length_unit=args.length_unit)
+        motion = _read(asf, args, amc=amc)
     else:
-        motion = _read(inputs[0], length_unit=args.length_unit)
+        motion = _read(inputs[0], args)
     if motion.skeleton is None:
         raise UsageError(f"{motion.source}: marker data has no skeleton and cannot be written as BVH")
     out = Path(args.output)
     if out.suffix.lower() != ".bvh":
         raise UsageError(f"the output must be a .bvh file, got {out}")
+    _check_out_dir(out.parent)
     write(motion, out)
     _say(f"wrote {out} ({motion.n_frames} frames, {motion.skeleton.n_joints} joints)")
     return EXIT_OK
@@ -154,10 +205,15 @@ def _embedding_options(args) -> dict:
 
 
 def _selector_options(args) -> dict:
+    """Options of the curves method, checked before any file is read."""
+    from keyposes.selection.curves import KINDS
+
     opts = {}
-    if getattr(args, "kinds", None):
-        opts["kinds"] = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+    if getattr(args, "kinds", None) is not None:
+        opts["kinds"] = tuple(_check_list(args.kinds, KINDS, "--kinds"))
     if getattr(args, "min_gap", None) is not None:
+        if not args.min_gap >= 0:
+            raise UsageError(f"--min-gap must be zero or more seconds, got {args.min_gap}")
         opts["min_gap"] = args.min_gap
     return opts
 
@@ -202,43 +258,56 @@ def _summary_line(rec: dict) -> str:
 
 
 def run_extract(path, args, *, out_dir: Path | None, write_bvh: bool, quiet: bool):
+    """Read, extract and write the outputs of one clip; every check comes before any work."""
+    from keyposes.io._atomic import same_file
     from keyposes.pipeline import extract
 
-    motion = _read(path, length_unit=args.length_unit)
-    progress = None if quiet else _Progress(Path(path).name)
-    ex = extract(
-        motion,
-        method=args.method,
-        embedding=args.embedding,
-        features=args.features,
-        rebuild=args.rebuild,
-        keep_reference_frame=args.keep_reference_frame,
-        random_state=args.random_state,
-        error_measure=args.error_measure,
-        embedding_options=_embedding_options(args),
-        selector_options=_selector_options(args),
-        progress=progress,
-        **_budget(args),
-    )
-    written = []
+    budget, emb_opts, sel_opts = _budget(args), _embedding_options(args), _selector_options(args)
+    out_dir = _check_out_dir(out_dir)
+    motion = _read(path, args)
+    stem = Path(path).stem
+    outputs = []
     if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        stem = Path(path).stem
-        keys_path = out_dir / f"{stem}.keys.json"
-        _write_text(keys_path, _dump(ex.record) + "\n", protect=[path])
-        written.append(keys_path)
+        outputs.append(out_dir / f"{stem}.keys.json")
         if write_bvh:
-            from keyposes.io import write
-            from keyposes.reconstruction import reconstruct
-
             if motion.skeleton is None:
                 raise UsageError(f"{path}: marker data has no skeleton: --bvh needs a skeletal clip")
-            used = motion.frames(ex.start, ex.start + len(ex.positions))
-            rebuilt = reconstruct(used, ex.keys, mode=args.rebuild)
-            bvh_path = out_dir / f"{stem}.rebuilt.bvh"
-            write(rebuilt, bvh_path)
-            written.append(bvh_path)
-    return ex, written
+            outputs.append(out_dir / f"{stem}.rebuilt.bvh")
+    for out in outputs:
+        if same_file(out, path):
+            raise UsageError(f"{out}: is the input file; choose another --out folder")
+    progress = None if quiet else _Progress(Path(path).name)
+    try:
+        ex = extract(
+            motion,
+            method=args.method,
+            embedding=args.embedding,
+            features=args.features,
+            rebuild=args.rebuild,
+            keep_reference_frame=args.keep_reference_frame,
+            random_state=args.random_state,
+            error_measure=args.error_measure,
+            embedding_options=emb_opts,
+            selector_options=sel_opts,
+            progress=progress,
+            **budget,
+        )
+    except ValueError as exc:
+        if isinstance(exc, FormatError):
+            raise
+        raise UsageError(f"{path}: {exc}") from None
+    texts = {}
+    if outputs:
+        texts[outputs[0]] = _dump(ex.record) + "\n"
+    if len(outputs) > 1:
+        from keyposes.io.bvh import format_bvh
+        from keyposes.reconstruction import reconstruct
+
+        used = motion.frames(ex.start, ex.start + len(ex.positions))
+        texts[outputs[1]] = format_bvh(reconstruct(used, ex.keys, mode=args.rebuild))
+    for out, text in texts.items():  # everything computed: now write, each file atomically
+        _write_text(out, text, protect=[path])
+    return ex, list(texts)
 
 
 def cmd_extract(args) -> int:
@@ -278,26 +347,54 @@ def _split(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
-def run_compare(path, args, *, error_curves=False):
+def _check_compare_args(args) -> dict:
+    """The comparison's settings, checked before any file is read."""
+    from keyposes.embedding import EMBEDDINGS
+    from keyposes.pipeline import DEFAULT_METHODS
+
+    budget = _budget(args)
+    methods = _check_list(args.methods, DEFAULT_METHODS, "--methods")
+    embeddings = _check_list(args.embeddings, EMBEDDINGS, "--embeddings") if "curves" in methods else []
+    if args.keys_from is not None:
+        if any(v is not None for v in budget.values()):
+            raise UsageError("give --keys-from or one of --keys, --rate and --max-error, not both")
+        names = [m for m in methods if m != "curves"] + ["curves"] + [f"curves:{e}" for e in embeddings]
+        if args.keys_from not in names:
+            raise UsageError(f"--keys-from {args.keys_from!r} is not among the methods compared: {', '.join(names)}")
+    return dict(methods=methods, embeddings=embeddings, embedding_options=_embedding_options(args), **budget)
+
+
+def run_compare(motion, args, settings: dict, *, error_curves=False):
     from keyposes.pipeline import compare
 
-    motion = _read(path, length_unit=args.length_unit)
-    budget = _budget(args)
-    return compare(
-        motion,
-        methods=_split(args.methods),
-        embeddings=_split(args.embeddings),
-        features=args.features,
-        keys_from=args.keys_from,
-        rebuild=args.rebuild,
-        keep_reference_frame=args.keep_reference_frame,
-        random_state=args.random_state,
-        error_measure=args.error_measure,
-        embedding_options=_embedding_options(args),
-        error_curves=error_curves,
-        progress=None if args.quiet else _Progress(Path(path).name),
-        **budget,
-    )
+    try:
+        return compare(
+            motion,
+            features=args.features,
+            keys_from=args.keys_from,
+            rebuild=args.rebuild,
+            keep_reference_frame=args.keep_reference_frame,
+            random_state=args.random_state,
+            error_measure=args.error_measure,
+            error_curves=error_curves,
+            progress=None if args.quiet else _Progress(Path(motion.source or "clip").name),
+            **settings,
+        )
+    except ValueError as exc:
+        if isinstance(exc, FormatError):
+            raise
+        raise UsageError(f"{motion.source}: {exc}") from None
+
+
+def compare_files(paths, args, *, error_curves=False) -> list:
+    """Check the settings, read every file, then compare clip after clip."""
+    settings = _check_compare_args(args)
+    motions = _read_all(paths, args)
+    comparisons = [run_compare(m, args, settings, error_curves=error_curves) for m in motions]
+    for c in comparisons:
+        for name, why in c.record.get("skipped", {}).items():
+            _say(f"note: {c.source}: {name} left out: {why}")
+    return comparisons
 
 
 def format_table(comparisons) -> str:
@@ -329,7 +426,7 @@ def format_table(comparisons) -> str:
 def cmd_compare(args) -> int:
     if args.json and args.csv:
         raise UsageError("give --json or --csv, not both")
-    comparisons = [run_compare(p, args) for p in args.files]
+    comparisons = compare_files(args.files, args)
     if args.json:
         print(_dump({"clips": [c.record for c in comparisons]}))
     elif args.csv:
@@ -352,9 +449,10 @@ def cmd_plot(args) -> int:
     out = Path(args.output)
     if out.suffix.lower() not in plot.SAVE_FORMATS:
         raise UsageError(f"the figure must be a {', '.join(plot.SAVE_FORMATS)} file, got {out}")
+    _check_out_dir(out.parent)
     kind = args.kind
     if kind in ("compression", "mae", "errors"):
-        comparisons = [run_compare(p, args, error_curves=(kind == "errors")) for p in args.files]
+        comparisons = compare_files(args.files, args, error_curves=(kind == "errors"))
         if kind == "errors":
             c = comparisons[0]
             # the paper's method leads, as in the report; else the first method asked for
@@ -380,7 +478,8 @@ def cmd_report(args) -> int:
     out = Path(args.output)
     if out.suffix.lower() not in (".html", ".htm"):
         raise UsageError(f"the report must be an .html file, got {out}")
-    comparisons = [run_compare(p, args, error_curves=True) for p in args.files]
+    _check_out_dir(out.parent)
+    comparisons = compare_files(args.files, args, error_curves=True)
     settings = {k: v for k, v in vars(args).items() if k not in ("func", "files", "output")}
     report.write_report(comparisons, out, settings=settings, versions=versions())
     _say(f"wrote {out}")
@@ -403,10 +502,10 @@ def cmd_batch(args) -> int:
         error_measure=args.error_measure, embedding_options=_embedding_options(args),
         selector_options=_selector_options(args), length_unit=args.length_unit, **_budget(args),
     )
-    if settings["n_keys"] is not None:
+    if settings["n_keys"] is not None and not args.quiet:
         # a fixed count may not fit every clip; say so once, before the run
         _say("note: --keys is one count for every clip; --rate scales with each clip's length")
-    out_dir = Path(args.out)
+    out_dir = _check_out_dir(args.out)
     count = [0]
 
     def progress(rec):
@@ -448,10 +547,19 @@ def cmd_batch(args) -> int:
 FILE_HELP = "a BVH file, an .amc file (with its .asf beside it) or a C3D file"
 
 
-def _add_common(p, *, budget=True):
+def _add_reading(p):
     p.add_argument("--length-unit", default=None, metavar="UNIT",
                    help="length unit of the file: cmu, cm, m, mm, in, or centimetres per unit as a number "
                         "(default: detected from the skeleton's height)")
+    p.add_argument("--asf", default=None, metavar="SKELETON",
+                   help="the .asf skeleton of the .amc files given (default: the .asf beside each .amc)")
+    p.add_argument("--allow-truncated", action="store_true",
+                   help="read the motion lines a BVH file has when it has fewer than its Frames: line "
+                        "declares, with a warning (default: an error)")
+
+
+def _add_common(p, *, budget=True):
+    _add_reading(p)
     p.add_argument("--features", default="channels", choices=("channels", "positions", "quaternions"),
                    help="what is embedded: the file's channels (the paper's), joint positions in cm, or joint "
                         "quaternions (default: %(default)s)")
@@ -468,7 +576,9 @@ def _add_common(p, *, budget=True):
         p.add_argument("--rate", type=float, default=None, metavar="R",
                        help="number of key frames as a fraction of the frames used, e.g. 0.04")
         p.add_argument("--max-error", type=float, default=None, metavar="E",
-                       help="fewest keys whose --error-measure stays within E (cm for position measures)")
+                       help="the fewest keys whose --error-measure stays within E (cm for position measures), "
+                            "found by bisecting the count: the keys meet E and one key fewer did not; where a "
+                            "method's error does not fall steadily with the count, a smaller count may also meet E")
         p.add_argument("--error-measure", default="position_max_cm",
                        choices=("position_max_cm", "position_p99_cm", "position_mean_cm", "max_abs", "mae"),
                        help="the error --max-error limits (default: %(default)s)")
@@ -536,13 +646,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="what is in motion files")
     p.add_argument("files", nargs="+", metavar="FILE", help="BVH, ASF/AMC (.amc beside its .asf) or C3D files")
     p.add_argument("--json", action="store_true", help="print a JSON list, one object per file")
-    p.add_argument("--length-unit", default=None, metavar="UNIT", help="override the detected length unit")
+    _add_reading(p)
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("convert", help="BVH to BVH, or ASF + AMC to BVH")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="a BVH file, or an .asf and an .amc file")
     p.add_argument("-o", "--output", required=True, help="the BVH file to write (never one of the inputs)")
-    p.add_argument("--length-unit", default=None, metavar="UNIT", help="override the detected length unit")
+    _add_reading(p)
     p.set_defaults(func=cmd_convert)
 
     p = sub.add_parser("extract", help="key frames of one clip, with the rebuilt clip's errors")
@@ -604,15 +714,22 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # --help, --version and usage errors
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     if getattr(args, "bvh", False) and not getattr(args, "out", None):
-        parser.error("--bvh needs --out DIR")
+        _say("keyposes: error: --bvh needs --out DIR")
+        return EXIT_USAGE
     try:
         return args.func(args)
     except FormatError as exc:
         _say(f"keyposes: error: {exc}")
         return EXIT_BAD_INPUT
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
-        name = exc.filename if exc.filename is not None else ""
-        _say(f"keyposes: error: {name}: {exc.strerror or exc}")
+    except BrokenPipeError:
+        # the reader of stdout went away (e.g. `| head`): not an error of ours
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
+    except OSError as exc:  # missing, unreadable or unwritable files and folders
+        name = f"{exc.filename}: " if exc.filename is not None else ""
+        _say(f"keyposes: error: {name}{exc.strerror or exc}")
         return EXIT_BAD_INPUT
     except UsageError as exc:
         _say(f"keyposes: error: {exc}")
@@ -624,9 +741,3 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         _say("keyposes: interrupted")
         return 130
-    except BrokenPipeError:
-        # the reader of stdout went away (e.g. `| head`): not an error of ours
-        import os
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["EMBEDDINGS", "ISOMAP_DEFAULTS", "PCA_DEFAULTS", "TSNE_DEFAULTS", "embed", "embedding_params"]
+__all__ = ["EMBEDDINGS", "ISOMAP_DEFAULTS", "PCA_DEFAULTS", "TSNE_DEFAULTS", "embed", "embedding_params", "min_frames"]
 
 EMBEDDINGS = ("tsne", "pca", "isomap")
 
@@ -87,7 +87,7 @@ def embedding_params(method: str = "tsne", *, n_components: int = 3, **options) 
     Raises
     ------
     ValueError
-        For an unknown method or option, as :func:`embed` would.
+        For an unknown method, option or option value, as :func:`embed` would.
     """
     options = {k: v for k, v in options.items() if k != "progress"}
     settings = _settings(method, options)
@@ -108,7 +108,105 @@ def _settings(method: str, options: dict) -> dict[str, Any]:
             f"unknown option(s) {', '.join(unknown)} for {method!r}; "
             f"known: {', '.join(sorted(allowed))}"
         )
-    return {**defaults, **options}
+    settings = {**defaults, **options}
+    _check_settings(method, settings)
+    return settings
+
+
+# t-SNE below this many frames is not meaningful: the perplexity is lowered to
+# (n_frames - 1) / 3 on short clips, which at 4 frames is 1 (each frame's affinities all on
+# its single nearest neighbour); 5 frames give perplexity 4/3.
+_TSNE_MIN_FRAMES = 5
+_LABELS = {"tsne": "t-SNE", "pca": "PCA", "isomap": "Isomap"}
+
+
+def _number(settings: dict, name: str) -> float:
+    value = settings[name]
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+
+
+def _integer(settings: dict, name: str) -> int:
+    value = settings[name]
+    number = _number(settings, name)
+    if not np.isfinite(number) or number != int(number):
+        raise ValueError(f"{name} must be a whole number, got {value!r}")
+    return int(number)
+
+
+def _check_settings(method: str, s: dict) -> None:
+    """Refuse option values the method cannot use, naming the option and the rule."""
+    if method == "tsne":
+        perplexity = _number(s, "perplexity")
+        if not perplexity > 0 or not np.isfinite(perplexity):
+            raise ValueError(f"perplexity must be positive, got {s['perplexity']!r}")
+        if s["initial_dims"] is not None and not _integer(s, "initial_dims") >= 1:
+            raise ValueError(
+                f"initial_dims (the PCA pre-reduction) must be at least 1, or None for none; "
+                f"got {s['initial_dims']!r}"
+            )
+        exaggeration = _number(s, "early_exaggeration")
+        if not exaggeration > 0 or not np.isfinite(exaggeration):
+            raise ValueError(f"early_exaggeration must be positive, got {s['early_exaggeration']!r}")
+        early, total = _integer(s, "early_exaggeration_iter"), _integer(s, "max_iter")
+        if early < 0:
+            raise ValueError(
+                f"early_exaggeration_iter (iterations of early exaggeration) must be 0 or more, got {early}"
+            )
+        if total < 0:
+            raise ValueError(f"max_iter (total iterations) must be 0 or more, got {total}")
+        if total < early:
+            raise ValueError(
+                f"max_iter (total iterations, {total}) must be at least early_exaggeration_iter "
+                f"({early}): the early-exaggeration iterations count towards the total"
+            )
+        if _integer(s, "momentum_switch_iter") < 0:
+            raise ValueError(f"momentum_switch_iter must be 0 or more, got {s['momentum_switch_iter']!r}")
+        for name in ("initial_momentum", "final_momentum"):
+            if not 0 <= _number(s, name) < 1:
+                raise ValueError(f"{name} must be in [0, 1), got {s[name]!r}")
+        if s["learning_rate"] != "auto":
+            if isinstance(s["learning_rate"], str):
+                raise ValueError(f"learning_rate must be a positive number or 'auto', got {s['learning_rate']!r}")
+            rate = _number(s, "learning_rate")
+            if not rate > 0 or not np.isfinite(rate):
+                raise ValueError(f"learning_rate must be a positive number or 'auto', got {s['learning_rate']!r}")
+        if not 0 <= _number(s, "min_gain") < 1:
+            raise ValueError(f"min_gain must be in [0, 1), got {s['min_gain']!r}")
+        theta = _number(s, "theta")
+        if not theta >= 0 or not np.isfinite(theta):
+            raise ValueError(f"theta (Barnes-Hut accuracy) must be 0 or more, got {s['theta']!r}")
+        if _integer(s, "n_jobs") == 0:
+            raise ValueError("n_jobs must not be 0: give the number of threads, or -1 for all cores")
+        if _integer(s, "progress_every") < 1:
+            raise ValueError(f"progress_every must be at least 1, got {s['progress_every']!r}")
+    elif method == "isomap":
+        n_neighbors = _integer(s, "n_neighbors")
+        if n_neighbors < 1:
+            raise ValueError(f"n_neighbors must be at least 1, got {s['n_neighbors']!r}")
+        if s["max_fit_frames"] is None or _integer(s, "max_fit_frames") < n_neighbors + 2:
+            raise ValueError(
+                f"max_fit_frames must be a whole number of at least n_neighbors + 2 "
+                f"({n_neighbors + 2}), got {s['max_fit_frames']!r}"
+            )
+        if s["n_jobs"] is not None and _integer(s, "n_jobs") == 0:
+            raise ValueError("n_jobs must not be 0: give the number of processes, -1 for all cores, or None")
+
+
+def min_frames(method: str = "tsne", n_components: int = 3) -> int:
+    """The fewest frames ``embed(X, method, n_components=...)`` accepts.
+
+    More frames than output dimensions for every method; t-SNE also needs at least 5 (its
+    perplexity, lowered to ``(n_frames - 1) / 3`` on short clips, is then above 1).
+    """
+    if method not in EMBEDDINGS:
+        raise ValueError(f"unknown embedding {method!r}; choose one of {', '.join(EMBEDDINGS)}")
+    need = int(n_components) + 1
+    return max(need, _TSNE_MIN_FRAMES) if method == "tsne" else need
 
 
 def embed(
@@ -168,7 +266,11 @@ def embed(
     Raises
     ------
     ValueError
-        For an unknown method or option, or too few frames.
+        For an unknown method or option, an option value the method cannot use (a
+        non-positive perplexity, fewer total iterations than early-exaggeration ones, ...),
+        or too few frames (see :func:`min_frames`). Short clips lower the t-SNE perplexity to
+        ``(n_frames - 1) / 3``, its PCA pre-reduction to ``n_frames - 1`` dimensions and the
+        Isomap ``n_neighbors`` to the number of fitted frames minus one.
     """
     if method not in EMBEDDINGS:
         raise ValueError(f"unknown embedding {method!r}; choose one of {', '.join(EMBEDDINGS)}")
@@ -181,10 +283,15 @@ def embed(
     if n_components < 1:
         raise ValueError("n_components must be at least 1")
     settings = _settings(method, options)
-    if X.shape[0] <= n_components:
+    n_frames, need = X.shape[0], min_frames(method, n_components)
+    if n_frames < need:
+        frames = "1 frame is" if n_frames == 1 else f"{n_frames} frames are"
         raise ValueError(
-            f"need more frames than n_components={n_components} to embed, got {X.shape[0]}"
+            f"{frames} too few for a {n_components}-D {_LABELS[method]} embedding "
+            f"(needs at least {need})"
         )
+    if X.shape[1] == 0:
+        raise ValueError("X has no features (0 columns): nothing to embed")
     if settings.pop("standardize"):
         X = _standardize(X)
     if method == "tsne":
@@ -236,13 +343,11 @@ def _isomap(X: np.ndarray, n_components: int, *, n_neighbors, max_fit_frames, n_
     from sklearn.manifold import Isomap
 
     n_frames = X.shape[0]
-    n_neighbors = int(n_neighbors)
-    if not 1 <= n_neighbors < n_frames:
-        raise ValueError(f"n_neighbors must be in 1..{n_frames - 1} for {n_frames} frames")
-    if max_fit_frames is None or max_fit_frames < n_neighbors + 2:
-        raise ValueError("max_fit_frames must be an int larger than n_neighbors + 1")
-    stride = int(np.ceil(n_frames / max_fit_frames))
+    stride = int(np.ceil(n_frames / int(max_fit_frames)))
     fit_rows = np.arange(0, n_frames, stride)
+    # Like the t-SNE perplexity, the neighbourhood shrinks on short clips: a frame has at
+    # most (fitted frames - 1) neighbours.
+    n_neighbors = min(int(n_neighbors), fit_rows.size - 1)
     # ARPACK (3 eigenvectors of the kernel, 0.4 s at 4592 frames, against 10 s for the dense
     # solver). scikit-learn's Isomap does not pass a seed to its KernelPCA, whose ARPACK start
     # vector then comes from NumPy's global generator: seed that for the fit and restore it,
@@ -303,21 +408,27 @@ def _tsne(
     from openTSNE import TSNEEmbedding, affinity
     from openTSNE import initialization as init_schemes
 
-    n_frames = X.shape[0]
+    n_frames = X.shape[0]  # at least _TSNE_MIN_FRAMES and n_components + 1 (see embed)
     max_iter = int(max_iter)
     early_exaggeration_iter = int(early_exaggeration_iter)
-    if max_iter < 0 or early_exaggeration_iter < 0 or early_exaggeration_iter > max_iter:
-        raise ValueError("need 0 <= early_exaggeration_iter <= max_iter")
     # openTSNE needs at least 3 * perplexity neighbours; the reference code would instead
     # fail to reach the perplexity. Short clips (a few seconds) get the largest usable one.
-    perplexity = float(min(perplexity, (n_frames - 1) / 3.0))
-    if perplexity <= 0:
-        raise ValueError(f"too few frames ({n_frames}) for t-SNE")
+    perplexity = float(min(float(perplexity), (n_frames - 1) / 3.0))
+    if initial_dims is not None:
+        initial_dims = int(initial_dims)
+        if initial_dims < n_components:
+            raise ValueError(
+                f"initial_dims (the PCA pre-reduction, {initial_dims}) must be at least "
+                f"n_components ({n_components})"
+            )
+        # n_frames centred frames span at most n_frames - 1 dimensions: a short clip is
+        # reduced to those (nothing is lost), as its perplexity is lowered.
+        initial_dims = min(initial_dims, n_frames - 1)
     if initial_dims is not None and X.shape[1] > initial_dims:
         from sklearn.decomposition import PCA
 
         # The reference code's PCA pre-reduction (its default: 30 dimensions).
-        X = PCA(n_components=int(initial_dims), random_state=random_state).fit_transform(X)
+        X = PCA(n_components=initial_dims, random_state=random_state).fit_transform(X)
 
     aff = affinity.PerplexityBasedNN(
         X,

@@ -485,7 +485,16 @@ def compare(
         _check_choice(e, EMBEDDINGS, "embedding")
     if "curves" in methods and not embeddings:
         raise ValueError("the method 'curves' needs at least one embedding")
+    skipped = {}
+    if clip.quaternions is None and "quaternion" in methods:
+        # marker data has no joint rotations to measure a quaternion distance on
+        methods = [m for m in methods if m != "quaternion"]
+        skipped["quaternion"] = "it needs joint rotations, and marker data has none"
+    if features == "quaternions" and clip.quaternions is None:
+        raise ValueError("marker data has no joint rotations: use --features positions or channels")
     names = method_names(methods, embeddings)
+    if not names:
+        raise ValueError("no method left to compare")
     cache = _Embeddings(clip, random_state, dict(embedding_options or {}), progress)
     sel_opts = dict(selector_options or {})
     common = dict(
@@ -523,6 +532,8 @@ def compare(
         "n_keys": int(count) if count is not None else None,
         "results": {name: _summary(ex.record) for name, ex in results.items()},
     }
+    if skipped:
+        record["skipped"] = skipped
     if curves_out:
         record["error_curves"] = {k: {"n_keys": c.tolist(), "mae": e.tolist()} for k, (c, e) in curves_out.items()}
     return Comparison(

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import sys
 import warnings
 from pathlib import Path
@@ -155,23 +156,133 @@ def _frame_axis(ex, n_frames, time):
     raise ValueError(f"time must be 'frame' or 's', not {time!r}")
 
 
+# ASF/AMC-style all-lowercase names: "lhand", "rfemur", "lhipjoint".
+_LIMB_WORDS = frozenset((
+    "hipjoint", "hip", "femur", "thigh", "upleg", "upperleg", "knee", "tibia", "shin", "leg", "lowerleg",
+    "ankle", "foot", "toes", "toe", "toebase", "clavicle", "collar", "shoulder", "humerus", "arm", "uparm",
+    "upperarm", "shldr", "elbow", "radius", "forearm", "lowerarm", "wrist", "hand", "fingers", "finger",
+    "thumb", "index", "middle", "ring", "pinky", "eye", "ear", "buttock",
+))
+_NAME_PARTS = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+")
+
+
 def _side(name: str) -> str:
-    lower = name.lower()
-    if lower.startswith("left") or (len(name) > 1 and name[0] == "L" and name[1].isupper()):
+    """``"left"``, ``"right"`` or ``"centre"`` from a joint name, in the common conventions.
+
+    ``LeftUpLeg`` / ``left_arm``, ``LHipJoint`` / ``RThumb``, ``lShldr`` / ``rThigh``,
+    ``l_hip`` / ``R_Hand``, ``Hand_L`` / ``UpperLeg_R``, ``hand.L``, ``Bip01 L Thigh``,
+    ``mixamorig:LeftArm`` and ASF's ``lhumerus`` / ``rfoot``; case does not matter.
+    """
+    words = []
+    for part in re.split(r"[^A-Za-z0-9]+", str(name)):
+        words.extend(w.lower() for w in _NAME_PARTS.findall(part))
+    for word in words:
+        if word in ("left", "l"):
+            return "left"
+        if word in ("right", "r"):
+            return "right"
+    for word in words:
+        if len(word) > 1 and word[0] in "lr" and (word[1:] in _LIMB_WORDS or word[1:].rstrip("0123456789") in _LIMB_WORDS):
+            return "left" if word[0] == "l" else "right"
+    lower = str(name).lower()
+    if "left" in lower:
         return "left"
-    if lower.startswith("right") or (len(name) > 1 and name[0] == "R" and name[1].isupper()):
-        return "right"
-    if "left" in lower or lower.startswith("l_"):
-        return "left"
-    if "right" in lower or lower.startswith("r_"):
+    if "right" in lower:
         return "right"
     return "centre"
 
 
-def _root_track(positions):
-    """Root path (n_frames, 3) cm: joint 0, or the mean of the visible points where it is missing
-    (marker data); frames with nothing visible take the nearest visible frame's value."""
-    root = np.array(positions[:, 0, :], dtype=float)
+# A joint whose world position spans less than this over the clip (cm) stays put.
+_STATIC_CM = 0.5
+
+
+def _moving_joints(positions):
+    """(n_joints,) bool: the joints whose world position moves over the clip (by more than
+    ``_STATIC_CM``, missing frames ignored); nothing moves in a one-frame clip."""
+    P = np.asarray(positions, dtype=float)
+    if P.ndim != 3 or P.shape[0] < 2:
+        return np.zeros(P.shape[1] if P.ndim == 3 else 0, dtype=bool)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # joints never visible
+        span = np.nanmax(P, axis=0) - np.nanmin(P, axis=0)
+    span = np.where(np.isfinite(span), span, 0.0).max(axis=1)
+    return span > _STATIC_CM
+
+
+def _body_root(positions, parents) -> int:
+    """Index of the body's root: the top joint of the hierarchy, or, where that joint stays
+    put (an extra static root above the hips, as in Bandai-Namco's ``joint_Root``), the
+    first joint below it where the moving part of the skeleton begins.
+
+    From the top, while the current joint does not move and exactly one of its child
+    subtrees moves, go down into that subtree. A skeleton whose hips are pinned in place
+    (an in-place loop) stops at the hips, whose legs and spine both move.
+    """
+    if parents is None:
+        return 0
+    parents = np.asarray(parents, dtype=np.int64)
+    n = len(parents)
+    if n == 0:
+        return 0
+    moving = _moving_joints(positions)
+    children = [[] for _ in range(n)]
+    for j, p in enumerate(parents):
+        if 0 <= p < n and p != j:
+            children[p].append(j)
+    sub_moving = moving.copy()
+    depth = np.zeros(n, dtype=np.int64)
+    for j in range(n):
+        k, d = j, 0
+        while 0 <= parents[k] < n and d <= n:
+            k, d = int(parents[k]), d + 1
+        depth[j] = d
+    for j in np.argsort(-depth, kind="stable"):
+        p = parents[j]
+        if 0 <= p < n and sub_moving[j]:
+            sub_moving[p] = True
+    tops = [j for j in range(n) if not 0 <= parents[j] < n]
+    root = next((j for j in tops if sub_moving[j]), tops[0] if tops else 0)
+    for _ in range(n):
+        if moving[root]:
+            break
+        live = [c for c in children[root] if sub_moving[c]]
+        if len(live) != 1:
+            break
+        root = live[0]
+    return int(root)
+
+
+def _subtree(parents, root) -> list:
+    """``root`` and every joint below it, ``root`` first, the rest in skeleton order."""
+    parents = np.asarray(parents, dtype=np.int64)
+    inside = np.zeros(len(parents), dtype=bool)
+    inside[root] = True
+    changed = True
+    while changed:
+        grow = inside | ((parents >= 0) & inside[np.clip(parents, 0, None)])
+        changed = bool((grow != inside).any())
+        inside = grow
+    return [int(root)] + [j for j in range(len(parents)) if inside[j] and j != root]
+
+
+def _root_track(positions, root=None):
+    """Root path (n_frames, 3) cm: joint ``root``, or the mean of the visible points where it
+    is missing (marker data); frames with nothing visible take the nearest visible frame's value.
+
+    With ``root`` None (no skeleton known) it is joint 0, unless joint 0 stays put while
+    other joints move (an extra static root joint): then the mean of the moving joints.
+    """
+    positions = np.asarray(positions, dtype=float)
+    if root is None:
+        root = 0
+        if positions.ndim == 3 and positions.shape[1] > 1:
+            moving = _moving_joints(positions)
+            if not moving[0] and moving.any():
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    track = np.nanmean(positions[:, moving], axis=1)
+                positions = np.concatenate([track[:, None], positions], axis=1)
+    root = np.array(positions[:, root, :], dtype=float)
     bad = ~np.isfinite(root).all(axis=1)
     if bad.any():
         with warnings.catch_warnings():
@@ -187,15 +298,16 @@ def _root_track(positions):
     return root
 
 
-def _camera_axes(positions, sides=None):
+def _camera_axes(positions, sides=None, root=None):
     """Unit horizontal vector of the drawing's x axis, and what the camera looks along.
 
     When the root travels (more than 50 cm), x follows the principal direction of the
     root path in the ground (x, z) plane (y is up), oriented with the net travel: a side
     view. When it stays in place, x is the direction in which the body spreads most
-    (root-relative joints), so jumping jacks are seen from the front.
+    (root-relative joints), so jumping jacks are seen from the front. ``root`` is the
+    root joint's index (see :func:`_root_track`).
     """
-    track = _root_track(positions)
+    track = _root_track(positions, root)
     root = track[:, [0, 2]]
     if root.shape[0] > 1 and np.ptp(root, axis=0).max() > 50.0:
         _, _, vt = np.linalg.svd(root - root.mean(axis=0), full_matrices=False)
@@ -351,10 +463,10 @@ def plot_manifold(ex, *, ax=None, fig=None, smoothed=False, label_keys=True):
 # --------------------------------------------------------------------------- poses
 
 
-def _pose_layout(positions, keys, along, *, gap, stretch):
-    """Horizontal slot of each key pose: the root path distance between keys, stretched,
-    but never closer than ``gap`` (cm, in the drawing)."""
-    root = _root_track(positions)
+def _pose_layout(root, keys, *, gap, stretch):
+    """Horizontal slot of each key pose: the distance the root (``root``, its path
+    (n_frames, 3) cm) travelled between keys, stretched, but never closer than ``gap``
+    (cm, in the drawing)."""
     step = np.linalg.norm(np.diff(root[:, [0, 2]], axis=0), axis=1)
     travelled = np.concatenate([[0.0], np.cumsum(step)])
     slots = [0.0]
@@ -400,6 +512,17 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=100, per_row=None, stretch=1.
     P = np.asarray(ex.positions, dtype=float)
     # Marker data (C3D) has no skeleton: its poses are drawn as points.
     parents = None if ex.parents is None else np.asarray(ex.parents, dtype=np.int64)
+    names = list(ex.joint_names)
+    root = None
+    if parents is not None:
+        # Only the body: the travelling root and what hangs below it. A joint above it that
+        # stays put (an extra static root at the origin) is neither drawn nor followed.
+        body = _subtree(parents, _body_root(P, parents))
+        index = {j: i for i, j in enumerate(body)}
+        P = P[:, body]
+        parents = np.array([index.get(int(parents[j]), -1) for j in body], dtype=np.int64)
+        names = [names[j] for j in body]
+        root = 0
     keys = _keys(ex)
     n_keys = len(keys)
     if which not in ("first", "even"):
@@ -410,11 +533,12 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=100, per_row=None, stretch=1.
             shown = keys[:max_poses]
         else:
             shown = keys[np.unique(np.round(np.linspace(0, n_keys - 1, max_poses)).astype(int))]
-    seg_side = [_side(name) for name in ex.joint_names]
-    along, view = _camera_axes(P, seg_side)
+    seg_side = [_side(name) for name in names]
+    along, view = _camera_axes(P, seg_side, root)
     u = P @ along  # horizontal in the drawing, cm
     v = P[..., 1]
-    u_root = _root_track(P) @ along
+    track = _root_track(P, root)
+    u_root = track @ along
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-missing marker frames
         height = float(np.nanmax(v) - np.nanmin(v)) if np.isfinite(v).any() else 1.0
@@ -429,9 +553,22 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=100, per_row=None, stretch=1.
     row_height = height * 1.4
 
     rows = [shown[r * per_row:(r + 1) * per_row] for r in range(n_rows)]
-    slots = [_pose_layout(P, row, along, gap=gap, stretch=stretch) for row in rows]
-    xmax = max((float(s[-1]) for s in slots if len(s)), default=0.0)
-    x_lo, x_hi = -gap * 0.9, xmax + gap * 0.7
+    slots = [_pose_layout(track, row, gap=gap, stretch=stretch) for row in rows]
+    # Where the drawn poses reach, left and right (cm in the drawing).
+    reach_lo, reach_hi = [], []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for row, row_slots in zip(rows, slots):
+            for slot, k in zip(row_slots, row):
+                uk = u[k] + (slot - u_root[k])
+                if np.isfinite(uk).any():
+                    reach_lo.append(float(np.nanmin(uk)))
+                    reach_hi.append(float(np.nanmax(uk)))
+    left = min(reach_lo, default=-0.5 * gap)
+    right = max(reach_hi, default=0.5 * gap)
+    # A 1 m scale bar instead of a y axis (rows share one scale), clear of the first poses.
+    bar_x = left - 0.18 * gap
+    x_lo, x_hi = bar_x - 0.22 * gap, right + 0.12 * gap
     y_lo, y_hi = -(n_rows - 1) * row_height - 0.2 * height, 1.4 * height
     if ax is None:
         if fig is None:
@@ -454,9 +591,7 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=100, per_row=None, stretch=1.
                 segs = [((u[k, a] + du, v[k, a] - ground + y0), (u[k, b] + du, v[k, b] - ground + y0)) for a, b in bones]
                 ax.add_collection(LineCollection(segs, colors=colors, linewidths=1.5, capstyle="round", gid="pose"))
             ax.text(slot, y0 - 0.05 * height, str(ex.start + int(k)), ha="center", va="top", fontsize=fontsize)
-    # A 1 m scale bar instead of a y axis: rows share one scale.
-    bar_x = x_lo + 0.25 * gap
-    ax.plot([bar_x, bar_x], [0, 100.0], color="0.35", lw=2.5, solid_capstyle="butt")
+    ax.plot([bar_x, bar_x], [0, 100.0], color="0.35", lw=2.5, solid_capstyle="butt", gid="scale_bar")
     ax.text(bar_x - 0.06 * gap, 50.0, "1 m", rotation=90, ha="right", va="center", fontsize=fontsize)
     ax.set_xlim(x_lo, x_hi)
     ax.set_ylim(y_lo, y_hi)
@@ -476,9 +611,11 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=100, per_row=None, stretch=1.
     labels = {"left": "left limbs", "right": "right limbs", "centre": "spine / head"}
     if parents is None:
         labels = {"left": "left markers", "right": "right markers", "centre": "markers"}
+    drawn = {seg_side[j] for j, _ in bones} if parents is not None else set(seg_side)
     handles = [Line2D([], [], color=SIDE_COLORS[s], lw=2, label=labels[s]) for s in ("left", "right", "centre")
-               if s in seg_side]
+               if s in drawn]
     ax.legend(handles=handles, loc="upper right", fontsize="small", ncol=3, framealpha=0.9)
+    _fit_texts(ax.figure)
     return ax
 
 

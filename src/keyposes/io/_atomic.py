@@ -63,7 +63,11 @@ def atomic_write_bytes(path, data: bytes, *, protect=()) -> Path:
     if path.is_dir():
         raise FormatError("is a directory, expected a file path to write", path=str(path))
     directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        # name the file asked for, not the temporary one
+        raise OSError(exc.errno, _why_not(directory, exc), str(path)) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -85,6 +89,18 @@ def atomic_write_bytes(path, data: bytes, *, protect=()) -> Path:
         raise
     _fsync_directory(directory)
     return path
+
+
+def _why_not(directory: Path, exc: OSError) -> str:
+    """Why a file cannot be created in ``directory``, in a user's words."""
+    probe = directory
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        return f"cannot write here: {probe} is a file, not a folder"
+    if not directory.exists():
+        return f"cannot write here: the folder {directory} does not exist"
+    return f"cannot write here: {exc.strerror}"
 
 
 def atomic_write_text(path, text: str, *, protect=(), encoding: str = "utf-8") -> Path:

@@ -39,9 +39,9 @@ import itertools
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from keyposes._jit import njit
 from keyposes.selection.uniform import check_n_keys
 
 __all__ = [
@@ -127,7 +127,7 @@ def _prefix_sums(X):
     return np.ascontiguousarray(Xc), P, Q, S
 
 
-@numba.njit(cache=True, fastmath=True, inline="always")
+@njit(fastmath=True, inline="always")
 def _sse(Xc, P, Q, S, i, j):
     """Squared error of the frames i..j rebuilt by the chord from x_i to x_j, O(D)."""
     h = j - i
@@ -155,7 +155,7 @@ def _sse(Xc, P, Q, S, i, j):
     return max(0.0, cost)
 
 
-@numba.njit(cache=True)
+@njit
 def _sse_band(Xc, P, Q, S, L):
     """band[j, h] = c(j - h, j) for 1 <= h <= L (inf where j - h < 0)."""
     n = Xc.shape[0]
@@ -166,7 +166,7 @@ def _sse_band(Xc, P, Q, S, L):
     return band
 
 
-@numba.njit(cache=True)
+@njit
 def _combine_rows(table, j0, Xc, S, M1T, M2, G, u, v, w, z, sq, L, P, Q):
     """Fill rows j0.. of table[j, i] = c(i, j) from the block products (see _sse_table)."""
     for r in range(M2.shape[0]):
@@ -207,7 +207,7 @@ def _sse_table(Xc, P, Q, S, L, block=512):
     return table
 
 
-@numba.njit(cache=True)
+@njit
 def _anchored_residual(Xc, P, Q, S, a, b, j):
     """Residual of frames a..b (inclusive) fitted by the best line through (j, x_j), O(D).
 
@@ -250,7 +250,7 @@ def _long_offsets(L, limit, ratio=1.25):
     return np.array(o, dtype=np.int64)
 
 
-@numba.njit(cache=True)
+@njit
 def _range_bounds(Xc, P, Q, S, offsets):
     """V[j, m] = anchored residual of frames j - offsets[m] .. j - 1 (inf where it leaves 0)."""
     n = Xc.shape[0]
@@ -265,7 +265,7 @@ def _range_bounds(Xc, P, Q, S, offsets):
     return V
 
 
-@numba.njit(cache=True)
+@njit
 def _build_rmq(prev, table):
     n = prev.shape[0]
     table[0, :] = prev
@@ -278,7 +278,7 @@ def _build_rmq(prev, table):
         step *= 2
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def _rmq(table, lg, a, b):
     """min(prev[a..b]) in O(1) from the sparse table; lg[m] = floor(log2 m)."""
     lev = lg[b - a + 1]
@@ -287,7 +287,7 @@ def _rmq(table, lg, a, b):
     return min(y, x)
 
 
-@numba.njit(cache=True)
+@njit
 def _sse_layers(Xc, P, Q, S, band, table, offsets, V, max_keys, slack):
     """All layers of the "sse" programme; exact (see the module docstring).
 
@@ -333,7 +333,7 @@ def _sse_layers(Xc, P, Q, S, band, table, offsets, V, max_keys, slack):
     return errors, back, n_long
 
 
-@numba.njit(cache=True)
+@njit
 def _best_into(j, lo, prev, rmq, Xc, P, Q, S, band, table, have_table, offsets, V, slack, L, n_off,
                stack_a, stack_b, lg):
     """min over i of prev[i] + c(i, j), its argmin and how many long segments were costed."""
@@ -402,7 +402,7 @@ def _best_into(j, lo, prev, rmq, Xc, P, Q, S, band, table, have_table, offsets, 
 # The "max" objective
 
 
-@numba.njit(cache=True)
+@njit
 def _seg_max(X, i, j, linf, stop):
     """Worst frame error of segment (i, j), exiting early once it reaches ``stop``."""
     worst = 0.0
@@ -425,7 +425,7 @@ def _seg_max(X, i, j, linf, stop):
     return worst
 
 
-@numba.njit(cache=True)
+@njit
 def _max_layers(X, max_keys, max_seg, linf):
     """All layers of the "max" programme, exact.
 
@@ -492,7 +492,7 @@ def _max_layers(X, max_keys, max_seg, linf):
     return errors, back
 
 
-@numba.njit(cache=True)
+@njit
 def _fewest_max(X, max_error, max_seg, linf):
     """Breadth-first search: fewest keys with every segment's worst error <= max_error.
 

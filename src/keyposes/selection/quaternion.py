@@ -9,15 +9,15 @@ the root position (cm). Walking forward from frame 0, frame ``t`` becomes a key 
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from keyposes._jit import njit
 from keyposes.selection.uniform import check_n_keys
 
 __all__ = ["frame_distance", "joint_weights", "select", "threshold_keys"]
 
 
-@numba.njit(cache=True)
+@njit
 def _distance(q, p, w, tw, a, b):
     d = 0.0
     for j in range(q.shape[1]):
@@ -32,7 +32,7 @@ def _distance(q, p, w, tw, a, b):
     return d
 
 
-@numba.njit(cache=True)
+@njit
 def _walk(q, p, w, tw, delta):
     """Keys of the forward walk for one threshold, and D(key, previous key) for each."""
     n = q.shape[0]

@@ -233,3 +233,60 @@ def test_cmu_asfamc_writes_as_bvh(cmu_pair, tmp_path):
     back = read_bvh(out)
     assert back.skeleton.names == asf.skeleton.names
     np.testing.assert_allclose(joint_positions(back), joint_positions(asf), atol=1e-9)
+
+
+@pytest.mark.parametrize("which", ["asf", "amc"])
+@pytest.mark.parametrize(
+    "content, words",
+    [
+        (b"#!OML:ASF t.asf\n" + bytes(range(256)) * 8, "NUL byte at byte offset 16: this is a binary file"),
+        (b":DEGREES\n1\nroot \x07\x1b\x9c 1 2\n", "control byte 0x07 at byte offset 16: this is a binary file"),
+        (bytes(range(0x80, 0x100)) * 8, "is not UTF-8 text and 100 % of the bytes are not ASCII: this is a binary file"),
+    ],
+)
+def test_binary_files_are_refused_up_front(tmp_path, which, content, words):
+    pa, pm = write(tmp_path)
+    (pa if which == "asf" else pm).write_bytes(content)
+    with pytest.raises(FormatError) as info:
+        read_asfamc(pa, pm)
+    err = info.value
+    assert err.path == str(pa if which == "asf" else pm)
+    assert words in err.message
+    assert err.message.endswith("ASF skeleton text" if which == "asf" else "AMC motion text")
+    assert len(err.message) < 150
+
+
+def test_random_bytes_as_amc_are_a_short_binary_file_error(tmp_path):
+    pa, pm = write(tmp_path)
+    pm.write_bytes(np.random.default_rng(0).bytes(2000))
+    with pytest.raises(FormatError, match="this is a binary file, expected AMC motion text") as info:
+        read_asfamc(pa, pm)
+    assert len(info.value.message) < 150
+
+
+def test_latin1_comment_is_still_read(tmp_path):
+    pa, pm = write(tmp_path)
+    pa.write_bytes(b"# squelette \xe9tudi\xe9 \xb0\n" + ASF.encode())
+    assert read_asfamc(pa, pm).skeleton.names == ("root", "a", "b", "c")
+
+
+def test_quoted_tokens_are_cut_to_a_printable_excerpt(tmp_path):
+    long_line = "zz" + "\u00e9\u200b" * 150  # printable and unprintable, 302 characters
+    pa, pm = write(tmp_path, amc=AMC.replace("a 0\n", f"a 0\n{long_line} 1\n", 1))
+    with pytest.raises(FormatError) as info:
+        read_asfamc(pa, pm)
+    msg = info.value.message
+    assert msg.startswith("segment 'zz") and "is not in the skeleton" in msg
+    assert "(302 characters)" in msg and "\u200b" not in msg and "\\u200b" in msg
+    assert len(msg) < 100
+    pa, pm = write(tmp_path, amc=":DEGREES\n" + "x" * 300 + "\n")
+    with pytest.raises(FormatError, match=r"expected a frame number, found 'x+'\.\.\. \(300 characters\)$"):
+        read_asfamc(pa, pm)
+
+
+def test_line_numbers_follow_lone_carriage_returns(tmp_path):
+    pa, pm = write(tmp_path)
+    pm.write_bytes(AMC.replace("c 10 20 30", "c 10 20").replace("\n", "\r").encode())
+    with pytest.raises(FormatError) as info:
+        read_asfamc(pa, pm)
+    assert info.value.line == 12

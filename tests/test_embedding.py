@@ -12,6 +12,7 @@ from keyposes.embedding import (
     TSNE_DEFAULTS,
     embed,
     embedding_params,
+    min_frames,
 )
 
 # A short t-SNE run: the full 1000 iterations cost seconds even on a few hundred frames.
@@ -168,9 +169,78 @@ def test_pca_matches_scikit_learn():
     np.testing.assert_allclose(np.abs(ours), np.abs(ref), atol=1e-9)
 
 
-def test_isomap_bad_neighbours_are_refused():
-    with pytest.raises(ValueError, match="n_neighbors"):
-        embed(trefoil(50), "isomap", n_neighbors=50)
+def test_isomap_bad_neighbours_are_refused_and_short_clips_lower_them():
+    with pytest.raises(ValueError, match="n_neighbors must be at least 1"):
+        embed(trefoil(50), "isomap", n_neighbors=0)
+    with pytest.raises(ValueError, match=r"max_fit_frames must be .* at least n_neighbors \+ 2 \(12\)"):
+        embed(trefoil(50), "isomap", max_fit_frames=11)
+    # like the t-SNE perplexity, n_neighbors is lowered to n_frames - 1 on a short clip
+    X = trefoil(50)
+    np.testing.assert_array_equal(embed(X, "isomap", n_neighbors=50), embed(X, "isomap", n_neighbors=49))
+
+
+@pytest.mark.parametrize("method", EMBEDDINGS)
+@pytest.mark.parametrize("n_frames", [20, 5])
+def test_short_clips_with_many_features_embed(method, n_frames):
+    # 96 channels (a CMU skeleton) and fewer frames than the t-SNE PCA pre-reduction's 30
+    # dimensions: the pre-reduction is capped at n_frames - 1 and n_neighbors at n_frames - 1
+    X = trefoil(n_frames, n_features=96)
+    Y = embed(X, method, **options_for(method))
+    assert Y.shape == (n_frames, 3) and np.all(np.isfinite(Y))
+    assert min_frames(method) <= 5
+
+
+@pytest.mark.parametrize(
+    "method, n_frames, words",
+    [
+        ("tsne", 4, "4 frames are too few for a 3-D t-SNE embedding (needs at least 5)"),
+        ("tsne", 1, "1 frame is too few for a 3-D t-SNE embedding (needs at least 5)"),
+        ("tsne", 0, "0 frames are too few for a 3-D t-SNE embedding (needs at least 5)"),
+        ("pca", 3, "3 frames are too few for a 3-D PCA embedding (needs at least 4)"),
+        ("isomap", 3, "3 frames are too few for a 3-D Isomap embedding (needs at least 4)"),
+        ("isomap", 0, "0 frames are too few for a 3-D Isomap embedding (needs at least 4)"),
+    ],
+)
+def test_too_few_frames_say_how_many_are_needed(method, n_frames, words):
+    with pytest.raises(ValueError) as info:
+        embed(np.zeros((n_frames, 96)), method)
+    assert str(info.value) == words
+    assert min_frames(method) == int(words.rsplit(" ", 1)[1].rstrip(")"))
+    assert min_frames("pca", n_components=1) == 2
+
+
+@pytest.mark.parametrize(
+    "option, words",
+    [
+        ({"perplexity": 0}, "perplexity must be positive"),
+        ({"perplexity": -5.0}, "perplexity must be positive"),
+        ({"perplexity": "thirty"}, "perplexity must be a number"),
+        ({"max_iter": 0}, r"max_iter \(total iterations, 0\) must be at least early_exaggeration_iter \(100\)"),
+        ({"max_iter": -1, "early_exaggeration_iter": 0}, "max_iter .* must be 0 or more"),
+        ({"early_exaggeration_iter": -1}, "early_exaggeration_iter .* must be 0 or more"),
+        ({"max_iter": 2.5}, "max_iter must be a whole number"),
+        ({"learning_rate": 0}, "learning_rate must be a positive number or 'auto'"),
+        ({"learning_rate": "fast"}, "learning_rate must be a positive number or 'auto'"),
+        ({"early_exaggeration": 0}, "early_exaggeration must be positive"),
+        ({"theta": -0.1}, r"theta \(Barnes-Hut accuracy\) must be 0 or more"),
+        ({"n_jobs": 0}, "n_jobs must not be 0"),
+        ({"initial_dims": 0}, "initial_dims .* must be at least 1"),
+        ({"initial_dims": 2}, r"initial_dims .* must be at least n_components \(3\)"),
+        ({"final_momentum": 1.0}, r"final_momentum must be in \[0, 1\)"),
+    ],
+)
+def test_bad_tsne_options_are_named(option, words):
+    with pytest.raises(ValueError, match=words):
+        embed(trefoil(50), "tsne", **option)
+    if "initial_dims" not in option or option["initial_dims"] != 2:  # needs n_components
+        with pytest.raises(ValueError, match=words):
+            embedding_params("tsne", **option)
+
+
+def test_good_edge_options_are_accepted():
+    X = trefoil(60)
+    assert embed(X, "tsne", learning_rate="auto", theta=0.0, n_jobs=-1, **FAST_TSNE).shape == (60, 3)
+    assert embed(X, "tsne", max_iter=0, early_exaggeration_iter=0).shape == (60, 3)
 
 
 def test_unknown_method_lists_the_choices():

@@ -122,8 +122,6 @@ _LABELS = {"tsne": "t-SNE", "pca": "PCA", "isomap": "Isomap"}
 
 def _number(settings: dict, name: str) -> float:
     value = settings[name]
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be a number, got {value!r}")
     try:
         return float(value)
     except (TypeError, ValueError):

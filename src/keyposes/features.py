@@ -51,7 +51,12 @@ def frames_used(motion: Motion, *, keep_reference_frame: bool = False, start=Non
     lo, hi, _ = slice(start, stop).indices(n)
     lo = max(lo, first)
     if hi <= lo:
-        raise ValueError(f"no frames to use: frames {lo} to {hi - 1} of {n}")
+        raise ValueError(
+            f"no frames to use: the clip has {n} frame(s)"
+            + (" and the first is the reference pose, left out (keep it with --keep-reference-frame)" if first else "")
+            if start is None and stop is None
+            else f"no frames to use: frames {lo} to {hi - 1} of {n}"
+        )
     return lo, hi
 
 

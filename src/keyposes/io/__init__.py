@@ -55,7 +55,8 @@ def read(path, *, amc=None, length_unit=None, allow_truncated: bool = False):
     if suffix == ".asf":
         if amc is None:
             raise FormatError(
-                "an .asf file holds only the skeleton; give the motion too: read(asf, amc='take.amc')",
+                "an .asf file holds only the skeleton: give its .amc motion file too "
+                "(keyposes: FILE.amc with --asf SKELETON.asf; Python: read(asf, amc=...))",
                 path=str(path),
             )
         return _read_asfamc(path, Path(os.fspath(amc)), length_unit)
@@ -88,7 +89,7 @@ def _find_asf(amc: Path) -> Path:
     found = f"; the folder holds {len(others)} .asf files, so none can be chosen" if others else ""
     raise FormatError(
         f"no skeleton for this .amc: looked for {tried} in {folder}{found}; "
-        "pass it explicitly: read('skeleton.asf', amc=...)",
+        "name it (keyposes: --asf SKELETON.asf; Python: read(asf, amc=...))",
         path=str(amc),
     )
 

@@ -21,6 +21,7 @@ The conversion (see ``docs/kinematics.md``):
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -86,15 +87,72 @@ class AsfSkeleton:
     units: dict
 
 
-def _lines(path):
-    """(1-based line number, stripped text) of non-blank, non-comment lines."""
+# Bytes no text file holds: C0 controls other than tab, line feed, vertical tab, form
+# feed and carriage return (0x1a, the old DOS end-of-file mark, is tolerated), and DEL.
+_CONTROL = re.compile(rb"[\x00-\x08\x0e-\x19\x1b-\x1f\x7f]")
+_QUOTE_LIMIT = 40
+
+
+def _quote(text, limit: int = _QUOTE_LIMIT) -> str:
+    """``repr(text)``, cut to about ``limit`` characters (escapes counted), for messages."""
+    text = str(text)
+    r = repr(text)
+    if len(r) <= limit:
+        return r
+    keep = ""
+    for ch in text:
+        if len(repr(keep + ch)) > limit:
+            break
+        keep += ch
+    return f"{keep!r}... ({len(text)} characters)"
+
+
+def _line_of_offset(raw: bytes, offset: int) -> int:
+    head = raw[:offset]
+    return head.count(b"\n") + head.count(b"\r") - head.count(b"\r\n") + 1
+
+
+def _lines(path, kind: str):
+    """(1-based line number, stripped text) of non-blank, non-comment lines.
+
+    ``kind`` ("ASF skeleton" or "AMC motion") names the expected content in errors. Binary
+    content (a NUL or another control byte, or mostly non-ASCII bytes that are not UTF-8)
+    is refused up front; other text that is not UTF-8 is read as Latin-1.
+    """
     try:
-        text = Path(path).read_text(encoding="latin-1")
+        raw = Path(path).read_bytes()
     except OSError as exc:
         raise FormatError(f"cannot read file: {exc.strerror or exc}", path=str(path)) from exc
+    expected = f"expected {kind} text"
+    nul = raw.find(b"\0")
+    if nul >= 0:
+        raise FormatError(
+            f"NUL byte at byte offset {nul}: this is a binary file, {expected}",
+            path=str(path), line=_line_of_offset(raw, nul),
+        )
+    control = _CONTROL.search(raw)
+    if control:
+        at = control.start()
+        raise FormatError(
+            f"control byte 0x{raw[at]:02x} at byte offset {at}: this is a binary file, {expected}",
+            path=str(path), line=_line_of_offset(raw, at),
+        )
+    try:
+        text = raw.decode("ascii") if raw.isascii() else raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        high = len(raw) - len(raw.translate(None, bytes(range(0x80, 0x100))))
+        if high > 0.2 * len(raw):
+            raise FormatError(
+                f"byte 0x{raw[exc.start]:02x} at byte offset {exc.start} is not UTF-8 text and "
+                f"{100 * high / len(raw):.0f} % of the bytes are not ASCII: this is a binary file, {expected}",
+                path=str(path), line=_line_of_offset(raw, exc.start),
+            ) from None
+        text = raw.decode("latin-1")  # an 8-bit text file (e.g. an accented comment)
+    # Lines end at LF, CRLF or a lone CR, numbered as an editor numbers them.
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
     out = []
-    for n, raw in enumerate(text.splitlines(), start=1):
-        s = raw.strip()
+    for n, raw_line in enumerate(text.split("\n"), start=1):
+        s = raw_line.strip()
         if s and not s.startswith("#"):
             out.append((n, s))
     return out
@@ -106,13 +164,13 @@ def _floats(tokens, path, line, what, count=None):
     try:
         return np.array([float(t) for t in tokens])
     except ValueError:
-        raise FormatError(f"expected numbers for {what}, found {' '.join(tokens)!r}", path=path, line=line) from None
+        raise FormatError(f"expected numbers for {what}, found {_quote(' '.join(tokens))}", path=path, line=line) from None
 
 
 def _axis_order(token, path, line):
     t = token.upper()
     if len(t) != 3 or sorted(t) != ["X", "Y", "Z"]:
-        raise FormatError(f"expected an axis order such as XYZ, found {token!r}", path=path, line=line)
+        raise FormatError(f"expected an axis order such as XYZ, found {_quote(token)}", path=path, line=line)
     return t
 
 
@@ -145,7 +203,7 @@ def read_asf(asf_path) -> AsfSkeleton:
         non-numeric values, a hierarchy naming an unknown segment, or a segment left unattached.
     """
     path = str(asf_path)
-    lines = _lines(path)
+    lines = _lines(path, "ASF skeleton")
     section = None
     units: dict = {}
     root = {"order": None, "axis": "XYZ", "position": np.zeros(3), "orientation": np.zeros(3), "line": None}
@@ -188,15 +246,15 @@ def read_asf(asf_path) -> AsfSkeleton:
                 if not bone.name:
                     raise FormatError("bone has no name", path=path, line=bone.line)
                 if bone.direction is None or bone.length is None:
-                    raise FormatError(f"bone {bone.name!r} needs a direction and a length", path=path, line=bone.line)
+                    raise FormatError(f"bone {_quote(bone.name)} needs a direction and a length", path=path, line=bone.line)
                 if bone.axis is None:
                     bone.axis = np.zeros(3)
                 if bone.name in bones or bone.name == "root":
-                    raise FormatError(f"bone {bone.name!r} defined twice", path=path, line=bone.line)
+                    raise FormatError(f"bone {_quote(bone.name)} defined twice", path=path, line=bone.line)
                 bones[bone.name] = bone
                 bone = None
             elif bone is None:
-                raise FormatError(f"expected 'begin' in :bonedata, found {s!r}", path=path, line=n)
+                raise FormatError(f"expected 'begin' in :bonedata, found {_quote(s)}", path=path, line=n)
             elif key == "name":
                 if len(tok) != 2:
                     raise FormatError("expected 'name <bone>'", path=path, line=n)
@@ -215,7 +273,7 @@ def read_asf(asf_path) -> AsfSkeleton:
                 bad = [d for d in dof if d not in _ROT_DOF]
                 if bad:
                     raise FormatError(
-                        f"unsupported degree of freedom {bad[0]!r} (only rx, ry, rz are read)", path=path, line=n
+                        f"unsupported degree of freedom {_quote(bad[0])} (only rx, ry, rz are read)", path=path, line=n
                     )
                 if len(set(dof)) != len(dof):
                     raise FormatError("repeated degree of freedom", path=path, line=n)
@@ -234,7 +292,7 @@ def read_asf(asf_path) -> AsfSkeleton:
         raise FormatError("the :root section has no 'order' line", path=path, line=root["line"])
     bad = [t for t in root["order"] if t not in ("tx", "ty", "tz", "rx", "ry", "rz")]
     if bad:
-        raise FormatError(f"unknown root order token {bad[0]!r}", path=path, line=root["order_line"])
+        raise FormatError(f"unknown root order token {_quote(bad[0])}", path=path, line=root["order_line"])
 
     children: dict[str, list[str]] = {"root": []}
     for b in bones:
@@ -243,12 +301,12 @@ def read_asf(asf_path) -> AsfSkeleton:
     for n, tok in hierarchy_lines:
         par = tok[0]
         if par not in children:
-            raise FormatError(f"hierarchy names unknown segment {par!r}", path=path, line=n)
+            raise FormatError(f"hierarchy names unknown segment {_quote(par)}", path=path, line=n)
         for c in tok[1:]:
             if c not in bones:
-                raise FormatError(f"hierarchy names unknown bone {c!r}", path=path, line=n)
+                raise FormatError(f"hierarchy names unknown bone {_quote(c)}", path=path, line=n)
             if c in parent_of:
-                raise FormatError(f"bone {c!r} has two parents", path=path, line=n)
+                raise FormatError(f"bone {_quote(c)} has two parents", path=path, line=n)
             parent_of[c] = par
             children[par].append(c)
 
@@ -265,7 +323,7 @@ def read_asf(asf_path) -> AsfSkeleton:
     visit("root", -1)
     missing = [b for b in bones if b not in order]
     if missing:
-        raise FormatError(f"bone {missing[0]!r} is not attached to the hierarchy", path=path, line=bones[missing[0]].line)
+        raise FormatError(f"bone {_quote(missing[0])} is not attached to the hierarchy", path=path, line=bones[missing[0]].line)
 
     angle_unit = units.get("angle", "deg").lower()
     to_deg = 1.0 if angle_unit.startswith("deg") else 180.0 / np.pi
@@ -315,7 +373,7 @@ def read_asf(asf_path) -> AsfSkeleton:
 
 def _read_amc(path, asf: AsfSkeleton):
     """Per-segment value arrays {name: (n_frames, n_dof)}, the first frame number, and degrees flag."""
-    lines = _lines(path)
+    lines = _lines(path, "AMC motion")
     degrees = True
     body_start = 0
     for i, (n, s) in enumerate(lines):
@@ -338,7 +396,7 @@ def _read_amc(path, asf: AsfSkeleton):
             lacking = [b for b in needed if b not in current]
             if lacking:
                 raise FormatError(
-                    f"frame {numbers[-1]} has no values for {lacking[0]!r}", path=path, line=frame_line
+                    f"frame {numbers[-1]} has no values for {_quote(lacking[0])}", path=path, line=frame_line
                 )
             frames.append(current)
 
@@ -354,13 +412,13 @@ def _read_amc(path, asf: AsfSkeleton):
             frame_line = n
             continue
         if current is None:
-            raise FormatError(f"expected a frame number, found {s!r}", path=path, line=n)
+            raise FormatError(f"expected a frame number, found {_quote(s)}", path=path, line=n)
         name = tok[0]
         if name not in width:
-            raise FormatError(f"segment {name!r} is not in the skeleton", path=path, line=n)
+            raise FormatError(f"segment {_quote(name)} is not in the skeleton", path=path, line=n)
         if name in current:
-            raise FormatError(f"segment {name!r} appears twice in frame {numbers[-1]}", path=path, line=n)
-        current[name] = _floats(tok[1:], path, n, f"{name!r} ({width[name]} degrees of freedom)", width[name])
+            raise FormatError(f"segment {_quote(name)} appears twice in frame {numbers[-1]}", path=path, line=n)
+        current[name] = _floats(tok[1:], path, n, f"{_quote(name)} ({width[name]} degrees of freedom)", width[name])
     close()
     if not frames:
         raise FormatError("no frames", path=path, line=None)

@@ -388,7 +388,7 @@ def _parse_motion(lines, start, n_channels, n_declared, path, *, allow_truncated
         message = (f"'Frames:' declares {n_declared} frames but the file holds "
                    f"{values.shape[0]} motion lines")
         if not allow_truncated:
-            raise FormatError(message + " (pass allow_truncated=True to read them anyway)",
+            raise FormatError(message + " (--allow-truncated, or allow_truncated=True in Python, reads them anyway)",
                               path=path, line=_last_line(lines))
         warnings.warn(f"{path}: {message}; reading the {values.shape[0]} frames present",
                       TruncatedMotionWarning, stacklevel=3)
@@ -422,7 +422,7 @@ def _scan_motion(lines, start, n_channels, n_declared, path, *, allow_truncated)
             if cut_off and allow_truncated:
                 # The cut-off last line of a truncated file: drop it, the caller warns.
                 break
-            hint = " (the file looks cut off; allow_truncated=True reads the frames before it)" if cut_off else ""
+            hint = " (the file looks cut off; --allow-truncated, or allow_truncated=True in Python, reads the frames before it)" if cut_off else ""
             raise FormatError(
                 f"expected {n_channels} values on motion line {len(rows) + 1}, found {len(words)}{hint}",
                 path=path, line=line,

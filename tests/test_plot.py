@@ -419,3 +419,140 @@ def test_marker_data_draws_points_and_tolerates_gaps():
     assert np.isfinite(offsets[1:]).all()  # the gap in marker 0 does not blank the others
     fig = plot.plot_errors(ex)
     np.testing.assert_array_equal(_gid(fig.axes[1].collections, "keys")[0].get_offsets()[:, 0], ex.start + ex.keys)
+
+
+# --------------------------------------------------------------------------- skeleton conventions
+
+SUFFIX_JOINTS = (
+    "joint_Root", "Hips", "UpperLeg_L", "LowerLeg_L", "Foot_L", "UpperLeg_R", "LowerLeg_R", "Foot_R",
+    "Spine", "Neck", "Head", "UpperArm_L", "LowerArm_L", "UpperArm_R", "LowerArm_R",
+)
+
+
+def static_root_extraction(**kw):
+    """The synthetic walk under an extra root joint that stays at the origin (as Bandai-Namco's
+    ``joint_Root`` above ``Hips``), joints named with ``_L`` / ``_R`` suffixes."""
+    ex = synthetic_extraction(method="uniform", **kw)
+    n = ex.positions.shape[0]
+    ex.positions = np.concatenate([np.zeros((n, 1, 3)), ex.positions], axis=1)
+    ex.rebuilt_positions = np.concatenate([np.zeros((n, 1, 3)), ex.rebuilt_positions], axis=1)
+    ex.parents = np.r_[-1, PARENTS + 1]
+    ex.parents[1] = 0
+    ex.joint_names = SUFFIX_JOINTS
+    return ex
+
+
+@pytest.mark.parametrize("name, side", [
+    ("LeftUpLeg", "left"), ("RightHand", "right"), ("left_arm", "left"), ("LHipJoint", "left"),
+    ("RThumb", "right"), ("lShldr", "left"), ("rThigh", "right"), ("l_hip", "left"), ("R_Hand", "right"),
+    ("Hand_L", "left"), ("UpperLeg_R", "right"), ("hand.L", "left"), ("foot.r", "right"), ("Bip01 L Thigh", "left"),
+    ("mixamorig:RightArm", "right"), ("lhumerus", "left"), ("rfoot", "right"), ("LEFT_KNEE", "left"),
+    ("Hips", "centre"), ("joint_Root", "centre"), ("LowerBack", "centre"), ("lowerback", "centre"),
+    ("Root", "centre"), ("Spine1", "centre"), ("Head", "centre"), ("LOWERNECK", "centre"),
+])
+def test_side_conventions(name, side):
+    assert plot._side(name) == side
+
+
+def test_poses_skip_a_static_root_above_the_travelling_hips():
+    keys = np.arange(0, 240, 40)
+    ex = static_root_extraction(keys=keys)
+    ax = plot.plot_poses(ex)
+    assert ax.get_xlabel().startswith("side view")  # the body walks 240 cm, though joint 0 stays put
+    poses = _poses(ax)
+    assert len(poses) == len(keys)
+    # Exactly the skeleton below the hips, drawn as without the extra root: no bone to it.
+    plain = _poses(plot.plot_poses(synthetic_extraction(method="uniform", keys=keys)))
+    for p, q in zip(poses, plain):
+        assert len(p.get_segments()) == len(PARENTS) - 1
+        np.testing.assert_allclose(p.get_segments(), q.get_segments(), atol=1e-6)
+        lengths = np.linalg.norm(np.diff(np.asarray(p.get_segments()), axis=1)[:, 0], axis=1)
+        assert lengths.max() < 60.0  # the longest bone (an arm) is 55 cm; hips-to-origin is not drawn
+    # _L / _R suffixes are coloured as sides.
+    from matplotlib.colors import to_hex
+
+    colours = {to_hex(c) for c in poses[0].get_colors()}
+    assert {plot.SIDE_COLORS["left"], plot.SIDE_COLORS["right"], plot.SIDE_COLORS["centre"]} <= colours
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["left limbs", "right limbs", "spine / head"]
+
+
+def test_body_root_walks_down_from_a_static_root_only():
+    ex = static_root_extraction()
+    assert plot._body_root(ex.positions, ex.parents) == 1
+    plain = synthetic_extraction()
+    assert plot._body_root(plain.positions, plain.parents) == 0
+    # Hips pinned in place (an in-place loop): the hips stay the root, the legs are kept.
+    P = plain.positions - plain.positions[:, :1] + [0.0, 95.0, 0.0]
+    assert plot._body_root(P, plain.parents) == 0
+    assert plot._body_root(P[:1], plain.parents) == 0  # one frame: nothing moves
+    # Without a skeleton (the report), a static joint 0 does not pin the camera either.
+    along, view = plot._camera_axes(ex.positions)
+    assert view.startswith("side view")
+    np.testing.assert_allclose(np.abs(along), [1.0, 0.0, 0.0], atol=1e-6)
+
+
+def test_scale_bar_clear_of_the_first_pose():
+    for ex in (synthetic_extraction(), static_root_extraction(), synthetic_extraction(keys=np.arange(0, 240, 8))):
+        ax = plot.plot_poses(ex, per_row=10)
+        (bar,) = [line for line in ax.get_lines() if line.get_gid() == "scale_bar"]
+        leftmost = min(np.asarray(p.get_segments())[..., 0].min() for p in _poses(ax))
+        assert bar.get_xdata().max() < leftmost - 5.0
+        ax.figure.draw_without_rendering()
+        (label,) = [t for t in ax.texts if t.get_text() == "1 m"]
+        x_pose = ax.transData.transform([[leftmost, 0.0]])[0, 0]
+        assert label.get_window_extent().x1 < x_pose
+
+
+# --------------------------------------------------------------------------- text fits the figure
+
+
+def _outside(fig):
+    """Texts and legends of ``fig`` that reach past its edges once drawn."""
+    from matplotlib.text import Text
+
+    fig.draw_without_rendering()
+    W, H = fig.bbox.width, fig.bbox.height
+    legends = list(fig.legends) + [a.get_legend() for a in fig.axes if a.get_legend() is not None]
+    # Tick labels of ticks outside the view are kept but not drawn.
+    undrawn = set()
+    for a in fig.axes:
+        for axis in (a.xaxis, a.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                if not lo - 1e-9 * abs(hi - lo) <= tick.get_loc() <= hi + 1e-9 * abs(hi - lo):
+                    undrawn |= {id(tick.label1), id(tick.label2)}
+    bad = []
+    for artist in list(fig.findobj(Text)) + legends:
+        if id(artist) in undrawn or not artist.get_visible() or (
+                isinstance(artist, Text) and not artist.get_text().strip()):
+            continue
+        bb = artist.get_window_extent()
+        if bb.x0 < -1 or bb.y0 < -1 or bb.x1 > W + 1 or bb.y1 > H + 1:
+            bad.append(artist.get_text() if isinstance(artist, Text) else "legend")
+    return bad
+
+
+def _many_methods(comp):
+    """A comparison with six methods, long labels included, as ``--embeddings pca`` gives."""
+    extra = {"saliency": "saliency", "greedy": "greedy"}
+    for name, method in extra.items():
+        comp.results[name] = synthetic_extraction(method=method, source=comp.source, scale_error=1.2)
+    return comp
+
+
+@pytest.mark.parametrize("n_clips", [1, 3])
+def test_titles_and_legends_fit_the_figure(n_clips):
+    comps = [_many_methods(synthetic_comparison(source=f"cmu/0{i}_01_a_rather_long_name.bvh")) for i in range(n_clips)]
+    figures = {
+        "mae": plot.plot_mae(comps),
+        "compression": plot.plot_compression(comps).figure,
+        "errors": plot.plot_errors(comps[0].results["curves:tsne"], comps[0]),
+        "curves": plot.plot_curves(comps[0].results["curves:tsne"]).figure,
+        "poses": plot.plot_poses(synthetic_extraction(keys=[0, 120])).figure,
+    }
+    for kind, fig in figures.items():
+        assert _outside(fig) == [], kind
+    # The long title was wrapped, not shortened.
+    title = figures["mae"]._suptitle.get_text()
+    assert "mean absolute channel error" in title.replace("\n", " ")

@@ -115,6 +115,92 @@ def _target_axes(ax, fig, figsize, **subplot_kw):
     return fig.add_subplot(**subplot_kw)
 
 
+def _wrap_to(text, fraction):
+    """``text`` with each line longer than ``fraction`` of the longest one wrapped at spaces
+    into as few lines as that allows, of balanced lengths."""
+    import textwrap
+
+    lines = text.split("\n")
+    longest = max(len(line) for line in lines)
+    limit = max(12, int(longest * fraction))
+    out = []
+    for line in lines:
+        if len(line) <= limit:
+            out.append(line)
+            continue
+        fewest = textwrap.wrap(line, limit, break_on_hyphens=False)
+        n = len(fewest)
+        for width in range(-(-len(line) // n), limit + 1):
+            balanced = textwrap.wrap(line, width, break_on_hyphens=False)
+            if len(balanced) <= n:
+                fewest = balanced
+                break
+        out.extend(fewest)
+    return "\n".join(out)
+
+
+def _legend(owner, **kw):
+    """``owner.legend(**kw)`` (an Axes or a Figure), remembered so that :func:`_fit_texts`
+    can make it again with fewer columns."""
+    leg = owner.legend(**kw)
+    leg._keyposes_legend = (owner, kw)
+    return leg
+
+
+def _fit_texts(fig, *, rounds=8):
+    """Make the titles, axis labels and legends of ``fig`` fit inside it.
+
+    Draws the figure (without rendering) and, while some title or label reaches past an
+    edge, wraps it at spaces to the room it has (it stays centred where it was); while a
+    legend does, takes away one of its columns. Constrained layout makes room for what
+    changed on the next draw.
+    """
+    if fig is None or getattr(fig, "draw_without_rendering", None) is None:
+        return
+    fig = getattr(fig, "figure", fig)
+    done = set()
+    for _ in range(rounds):
+        fig.draw_without_rendering()
+        W, H = fig.bbox.width, fig.bbox.height
+        pad = 0.01 * W
+        changed = False
+        texts = [fig._suptitle, getattr(fig, "_supxlabel", None), getattr(fig, "_supylabel", None)]
+        for a in fig.axes:
+            if a.get_visible():
+                texts += [a.title, a._left_title, a._right_title, a.xaxis.label, a.yaxis.label]
+        for t in texts:
+            if t is None or id(t) in done or not t.get_visible() or not t.get_text().strip():
+                continue
+            bb = t.get_window_extent()
+            vertical = abs(((t.get_rotation() + 45) % 180) - 45) > 45
+            lo, hi, size = (bb.y0, bb.y1, H) if vertical else (bb.x0, bb.x1, W)
+            if lo >= -0.5 and hi <= size + 0.5:
+                continue
+            room = 2 * min((lo + hi) / 2, size - (lo + hi) / 2) - 2 * pad
+            new = _wrap_to(t.get_text(), max(room, 0.2 * size) / max(hi - lo, 1.0))
+            if new == t.get_text():
+                done.add(id(t))  # nothing left to wrap
+                continue
+            t.set_text(new)
+            changed = True
+        legends = list(fig.legends) + [a.get_legend() for a in fig.axes if a.get_legend() is not None]
+        for leg in legends:
+            bb = leg.get_window_extent()
+            made = getattr(leg, "_keyposes_legend", None)
+            if made is None or (bb.x0 >= -0.5 and bb.x1 <= W + 0.5):
+                continue
+            owner, kw = made
+            n_cols = int(kw.get("ncol", kw.get("ncols", 1)))
+            if n_cols > 1:
+                kw = {k: val for k, val in kw.items() if k not in ("ncol", "ncols")}
+                if owner is fig:
+                    leg.remove()
+                _legend(owner, ncol=n_cols - 1, **kw)  # an Axes' new legend replaces its old one
+                changed = True
+        if not changed:
+            return
+
+
 def method_label(name: str) -> str:
     """A readable label for a method key such as ``"curves:tsne"``."""
     return _METHOD_LABELS.get(name, name)
@@ -387,8 +473,9 @@ def plot_curves(ex, *, ax=None, fig=None, time="frame", show_raw=True):
     ax.set_ylabel(f"{emb} coordinate (arbitrary units)")
     ax.set_title(f"Characteristic curves: {_describe(ex)}\n{len(keys)} keys of {n_frames} frames")
     ax.set_xlim(x[0], x[-1])
-    ax.legend(loc="upper right", fontsize="small", ncol=2, framealpha=0.85)
+    _legend(ax, loc="upper right", fontsize="small", ncol=2, framealpha=0.85)
     ax.grid(alpha=0.25)
+    _fit_texts(ax.figure)
     return ax
 
 
@@ -454,9 +541,10 @@ def plot_manifold(ex, *, ax=None, fig=None, smoothed=False, label_keys=True):
     ax.set_title(f"Manifold ({which}): {_describe(ex)}")
     cb = ax.figure.colorbar(lc, ax=ax, shrink=0.6, pad=0.1)
     cb.set_label("frame (file index)")
-    ax.legend(loc="upper left", fontsize="small", framealpha=0.85)
+    _legend(ax, loc="upper left", fontsize="small", framealpha=0.85)
     if new_fig:
         ax.view_init(elev=22, azim=-60)
+    _fit_texts(ax.figure)
     return ax
 
 
@@ -614,7 +702,7 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=100, per_row=None, stretch=1.
     drawn = {seg_side[j] for j, _ in bones} if parents is not None else set(seg_side)
     handles = [Line2D([], [], color=SIDE_COLORS[s], lw=2, label=labels[s]) for s in ("left", "right", "centre")
                if s in drawn]
-    ax.legend(handles=handles, loc="upper right", fontsize="small", ncol=3, framealpha=0.9)
+    _legend(ax, handles=handles, loc="upper right", fontsize="small", ncol=3, framealpha=0.9)
     _fit_texts(ax.figure)
     return ax
 
@@ -669,13 +757,14 @@ def plot_errors(ex, comparison=None, *, fig=None, time="frame"):
         top = max(_nanstat(np.nanmax, err), 1e-9) if np.isfinite(err).any() else 1.0
         ax.set_ylim(-0.03 * top, 1.15 * top)  # keys (error 0) drawn whole
         ax.grid(alpha=0.25)
-        ax.legend(loc="upper right", fontsize="small", framealpha=0.85)
+        _legend(ax, loc="upper right", fontsize="small", framealpha=0.85)
     joint = rec_err.get("position_max_joint")
     extra = f"; worst joint {joint} at frame {rec_err.get('position_max_frame')}" if joint is not None else ""
     axes[0].set_title(f"Rebuild error over time: {_describe(ex)} (linear interpolation between keys)")
     axes[1].set_title(f"Joint positions: p99 {_nanstat(np.nanpercentile, pe, 99):.3g} cm over frames{extra}", fontsize="medium")
     if comparison is not None:
         _plot_error_curves(comparison, axes[2])
+    _fit_texts(fig)
     return fig
 
 
@@ -693,6 +782,7 @@ def plot_error_curves(comparison, *, ax=None, fig=None):
     """
     ax = _target_axes(ax, fig, (7.5, 4.5))
     _plot_error_curves(comparison, ax)
+    _fit_texts(ax.figure)
     return ax
 
 
@@ -728,7 +818,7 @@ def _plot_error_curves(comparison, ax):
     ax.set_ylabel("MAE over all channels\n(paper's formula, log scale)")
     ax.set_title(f"Error versus number of keys: {_clip_name(comparison)}", fontsize="medium")
     ax.grid(alpha=0.25, which="both")
-    ax.legend(loc="upper right", fontsize="small", ncol=2, framealpha=0.85)
+    _legend(ax, loc="upper right", fontsize="small", ncol=2, framealpha=0.85)
 
 
 # --------------------------------------------------------------------------- bars
@@ -809,7 +899,8 @@ def plot_compression(comparisons, *, ax=None, fig=None):
     ax.set_ylabel("key frames / frames used (%)")
     ax.set_title("Compression ratio by clip and method (paper: about 5%)")
     ax.set_ylim(0, max([max(r.values(), default=0) for r in values] + [1.0]) * 1.2)
-    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), title="method")
+    _legend(ax, fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), title="method")
+    _fit_texts(ax.figure)
     return ax
 
 
@@ -867,10 +958,11 @@ def plot_mae(comparisons, *, fig=None, metric="mae"):
         ax.set_visible(False)
     from matplotlib.patches import Patch
 
-    fig.legend(handles=[Patch(color=colors[m], label=method_label(m)) for m in all_methods],
+    _legend(fig, handles=[Patch(color=colors[m], label=method_label(m)) for m in all_methods],
                loc="outside lower center", ncol=min(len(all_methods), 6), fontsize="small")
     what = "mean absolute channel error (paper's MAE)" if metric == "mae" else metric.replace("_", " ")
     fig.suptitle(f"Rebuild error by method: {what} (lower is better)")
+    _fit_texts(fig)
     return fig
 
 

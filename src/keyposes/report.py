@@ -179,16 +179,26 @@ def player_data(ex, *, max_frames=MAX_PLAYER_FRAMES) -> dict:
         ``pos_err`` (S,) cm, ``chan_err`` (S,), ``along`` [x, z], ``root`` (S * 2) the
         root's ground position (x, z) in tenths of a cm (the camera follows it), ``method``.
     """
-    from keyposes.plot import _camera_axes, _root_track, _side
+    from keyposes.plot import _body_root, _camera_axes, _root_track, _side, _subtree
 
     P = np.asarray(ex.positions, dtype=float)
     R = np.asarray(ex.rebuilt_positions, dtype=float) if ex.rebuilt_positions is not None else None
+    names = [str(j) for j in ex.joint_names]
+    parents = [-1] * len(names) if ex.parents is None else [int(p) for p in np.asarray(ex.parents)]
+    if ex.parents is not None:
+        # draw the body only, as plot_poses does: not a static extra root above the hips
+        keep = _subtree(parents, _body_root(P, parents))
+        index = {j: i for i, j in enumerate(keep)}
+        parents = [index.get(parents[j], -1) for j in keep]
+        names = [names[j] for j in keep]
+        P = P[:, keep]
+        R = R[:, keep] if R is not None else None
     n = P.shape[0]
     keys = np.asarray(ex.keys, dtype=np.int64)
     step = max(1, int(math.ceil(n / max_frames)))
     frames = np.union1d(np.arange(0, n, step), keys)
     frames = np.union1d(frames, [n - 1]).astype(np.int64)
-    along, _ = _camera_axes(P, [_side(j) for j in ex.joint_names])
+    along, _ = _camera_axes(P, [_side(j) for j in names])
 
     def tenths(a):
         a = np.round(a[frames] * 10.0).reshape(-1)
@@ -201,8 +211,8 @@ def player_data(ex, *, max_frames=MAX_PLAYER_FRAMES) -> dict:
         return [round(v, nd) if math.isfinite(v) else None for v in a.tolist()]
 
     return {
-        "joint_names": [str(j) for j in ex.joint_names],
-        "parents": [-1] * len(ex.joint_names) if ex.parents is None else [int(p) for p in np.asarray(ex.parents)],
+        "joint_names": names,
+        "parents": parents,
         "fps": float(ex.fps),
         "start": int(ex.start),
         "frames": frames.tolist(),

@@ -247,3 +247,27 @@ def test_info_takes_a_skeleton_with_its_motion_and_truncated_files_on_request(ca
     code, out, err = run(capsys, "info", cut, "--allow-truncated", "--json")
     assert code == 0 and json.loads(out)[0]["n_frames"] == 334
     assert err.strip().startswith("keyposes: warning:") and len(err.strip().splitlines()) == 1
+
+
+def test_options_of_one_method_are_refused_for_another(capsys, sample_bvh):
+    code, _, err = run(capsys, "extract", sample_bvh, "--method", "uniform", "--keys", "10", "--min-gap", "0.2")
+    assert code == 2 and one_line_error(err) and "curves" in err
+    code, _, err = run(capsys, "extract", sample_bvh, "--method", "saliency", "--keys", "10", "--features", "positions")
+    assert code == 2 and one_line_error(err)
+
+
+def test_features_reach_the_selectors_that_rebuild_them(capsys, sample_bvh):
+    keys = {}
+    for features in ("channels", "positions"):
+        code, out, _ = run(capsys, "extract", sample_bvh, "--method", "greedy", "--keys", "12",
+                           "--features", features, "--json")
+        assert code == 0
+        keys[features] = json.loads(out)["keys"]
+    assert keys["channels"] != keys["positions"]
+
+
+def test_length_unit_as_a_number(capsys, sample_bvh):
+    code, out, _ = run(capsys, "info", sample_bvh, "--length-unit", "2.54", "--json")
+    assert code == 0
+    (rec,) = json.loads(out)
+    assert rec["cm_per_unit"] == 2.54 and rec["length_unit"] == "in"

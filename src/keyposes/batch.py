@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
@@ -66,7 +67,8 @@ def extract_file(path: str | Path, settings: Mapping, out_path: str | Path | Non
     ----------
     path : path of the clip
     settings : mapping
-        Keyword arguments of :func:`~keyposes.pipeline.extract`, plus ``length_unit``.
+        Keyword arguments of :func:`~keyposes.pipeline.extract`, plus the reading options
+        ``length_unit``, ``asf`` (the skeleton of ``.amc`` clips) and ``allow_truncated``.
     out_path : path, optional
         Where the ``.keys.json`` record goes (atomically).
 
@@ -82,12 +84,21 @@ def extract_file(path: str | Path, settings: Mapping, out_path: str | Path | Non
 
     settings = dict(settings)
     length_unit = settings.pop("length_unit", None)
+    asf = settings.pop("asf", None)
+    allow_truncated = settings.pop("allow_truncated", False)
     emb = dict(settings.pop("embedding_options", {}) or {})
     if settings.get("method", "curves") == "curves" and settings.get("embedding", "tsne") == "tsne":
         emb.setdefault("n_jobs", 1)
     t0 = time.perf_counter()
     try:
-        motion = read(path, length_unit=length_unit)
+        amc = None
+        if asf is not None and Path(path).suffix.lower() == ".amc":
+            path, amc = asf, path
+        with warnings.catch_warnings():
+            # a truncated file read on request: its warning is the caller's to show, not ours
+            warnings.simplefilter("ignore")
+            motion = read(path, amc=amc, length_unit=length_unit, allow_truncated=allow_truncated)
+        path = amc or path
         record = extract(motion, embedding_options=emb, **settings).record
     except (FormatError, OSError, ValueError) as exc:
         return {"source": str(path), "error": str(exc), "seconds": time.perf_counter() - t0}

@@ -1,4 +1,4 @@
-"""The command line: ``keyposes info|convert|extract|compare|plot|report|demo``.
+"""The command line: ``keyposes info|convert|extract|compare|plot|report|batch|demo``.
 
 Each subcommand is a short function over the library. Exit codes: 0 on success, 1 when an
 input file is bad or missing, 2 for a usage error (including impossible settings). With
@@ -263,6 +263,8 @@ def run_extract(path, args, *, out_dir: Path | None, write_bvh: bool, quiet: boo
     from keyposes.pipeline import extract
 
     budget, emb_opts, sel_opts = _budget(args), _embedding_options(args), _selector_options(args)
+    if sel_opts and args.method != "curves":
+        raise UsageError(f"--kinds and --min-gap belong to the curves method, not --method {args.method}")
     out_dir = _check_out_dir(out_dir)
     motion = _read(path, args)
     stem = Path(path).stem
@@ -451,6 +453,8 @@ def cmd_plot(args) -> int:
         raise UsageError(f"the figure must be a {', '.join(plot.SAVE_FORMATS)} file, got {out}")
     _check_out_dir(out.parent)
     kind = args.kind
+    if kind == "errors" and len(args.files) != 1:
+        raise UsageError("--kind errors draws one clip; give one file (compression and mae take several)")
     if kind in ("compression", "mae", "errors"):
         comparisons = compare_files(args.files, args, error_curves=(kind == "errors"))
         if kind == "errors":
@@ -500,8 +504,11 @@ def cmd_batch(args) -> int:
         method=args.method, embedding=args.embedding, features=args.features, rebuild=args.rebuild,
         keep_reference_frame=args.keep_reference_frame, random_state=args.random_state,
         error_measure=args.error_measure, embedding_options=_embedding_options(args),
-        selector_options=_selector_options(args), length_unit=args.length_unit, **_budget(args),
+        selector_options=_selector_options(args), length_unit=args.length_unit, asf=args.asf,
+        allow_truncated=args.allow_truncated, **_budget(args),
     )
+    if settings["selector_options"] and args.method != "curves":
+        raise UsageError(f"--kinds and --min-gap belong to the curves method, not --method {args.method}")
     if settings["n_keys"] is not None and not args.quiet:
         # a fixed count may not fit every clip; say so once, before the run
         _say("note: --keys is one count for every clip; --rate scales with each clip's length")

@@ -374,7 +374,7 @@ def _isomap(X: np.ndarray, n_components: int, *, n_neighbors, max_fit_frames, n_
         rest = np.setdiff1d(np.arange(n_frames), fit_rows)
         # transform() builds (n_query, n_fit) geodesic distances: chunk the queries to
         # keep that below about the size of the fit's own matrices.
-        chunk = max(1, max_fit_frames // 2)
+        chunk = max(1, int(max_fit_frames) // 2)
         for start in range(0, rest.size, chunk):
             rows = rest[start : start + chunk]
             Y[rows] = model.transform(X[rows])

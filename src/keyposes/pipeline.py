@@ -7,6 +7,7 @@ Both return records whose ``record`` attribute is the JSON-ready dictionary the 
 
 from __future__ import annotations
 
+import inspect
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence
@@ -99,23 +100,19 @@ class Comparison:
 def resolve_count(n_frames: int, *, n_keys: int | None = None, key_rate: float | None = None) -> int | None:
     """The number of keys asked for, or ``None`` when neither a count nor a rate is given.
 
-    ``key_rate`` is a fraction of the frames used (0.04 = 4 %); the count is rounded and
-    never below 2. Raises ``ValueError`` for a count outside 2 .. n_frames.
+    ``key_rate`` is a fraction of the frames used (0.04 = 4 %), turned into a count by
+    :func:`keyposes.selection.n_keys_for_rate` (halves round up, never below 2). Raises
+    ``ValueError`` for a count outside 2 .. n_frames.
     """
+    from keyposes.selection import check_n_keys, n_keys_for_rate
+
     if n_keys is not None and key_rate is not None:
         raise ValueError("give a number of keys or a key rate, not both")
     if key_rate is not None:
-        if not 0 < key_rate <= 1:
-            raise ValueError(f"the key rate must be in (0, 1], got {key_rate}")
-        n_keys = max(2, int(round(key_rate * n_frames)))
+        return n_keys_for_rate(key_rate, n_frames)
     if n_keys is None:
         return None
-    if n_keys != int(n_keys):
-        raise ValueError(f"the number of keys must be a whole number, got {n_keys}")
-    n_keys = int(n_keys)
-    if not 2 <= n_keys <= n_frames:
-        raise ValueError(f"the number of keys must be between 2 and the {n_frames} frames used, got {n_keys}")
-    return n_keys
+    return check_n_keys(n_keys, n_frames)
 
 
 def evaluate(clip: Clip, keys: np.ndarray, *, rebuild: str = "slerp") -> Evaluation:
@@ -209,6 +206,15 @@ def _selector(
     if method not in SELECTORS:
         raise ValueError(f"unknown method {method!r}; choose one of {', '.join(SELECTORS)}")
     fn = SELECTORS[method]
+    accepted = inspect.signature(fn).parameters
+    unknown = sorted(k for k in options if k not in accepted or k in ("clip", "n_keys"))
+    if unknown:
+        raise ValueError(f"method {method!r} takes no option {', '.join(unknown)}")
+    options = dict(options)
+    if "features" in accepted:  # greedy and optimal rebuild the feature matrix asked for
+        options.setdefault("features", features)
+    elif features != "channels":
+        raise ValueError(f"method {method!r} does not use --features (it works on its own inputs)")
 
     def select(n):
         if n is None:

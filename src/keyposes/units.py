@@ -126,6 +126,11 @@ def resolve_length_unit(length_unit=None, *, skeleton=None, path=None) -> tuple[
         return detect_length_unit(skeleton)
     if isinstance(length_unit, str):
         key = length_unit.strip().lower()
+        try:  # "2.54" from a command line is a number of cm per unit
+            length_unit = float(key)
+        except ValueError:
+            pass
+    if isinstance(length_unit, str):
         if key not in UNITS:
             raise ValueError(
                 f"unknown length unit {length_unit!r}; expected one of {', '.join(UNITS)} "

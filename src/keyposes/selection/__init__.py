@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from keyposes.selection import greedy, optimal, quaternion, saliency, uniform
-from keyposes.selection.uniform import check_n_keys
+from keyposes.selection._common import check_n_keys
 
 __all__ = ["SELECTORS", "check_n_keys", "n_keys_for_rate", "select"]
 

@@ -14,6 +14,8 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import find_peaks, peak_prominences
 
+from keyposes.selection._common import check_n_keys, fill_longest_gaps
+
 __all__ = [
     "DEFAULT_FPS",
     "DEFAULT_KINDS",
@@ -174,7 +176,7 @@ def select_from_embedding(
     n_frames = curves.shape[0]
     kinds = _check_kinds(kinds)
     if n_keys is not None:
-        n_keys = _check_n_keys(n_keys, n_frames)
+        n_keys = check_n_keys(n_keys, n_frames)
     gap = _gap_frames(min_gap, fps)
     frames, prominence = _pooled(curves, kinds=kinds, smoothing=smoothing, fps=fps)
     keep = _fuse(frames, prominence, n_frames, gap)
@@ -190,7 +192,7 @@ def select_from_embedding(
             more_f, more_p = _pooled(curves, kinds=others, smoothing=smoothing, fps=fps)
             chosen = _add_by_prominence(chosen, more_f, more_p, n_keys)
     if chosen.size < n_keys:
-        chosen = _split_longest_gaps(chosen, n_keys)
+        chosen = fill_longest_gaps(chosen, n_keys)
     return chosen
 
 
@@ -232,7 +234,7 @@ def select(
     from keyposes.embedding import embed
 
     if n_keys is not None:
-        _check_n_keys(n_keys, clip.n_frames)
+        check_n_keys(n_keys, clip.n_frames)
     selection = {k: options.pop(k) for k in _SELECTION_OPTIONS if k in options}
     if "kinds" in selection:
         _check_kinds(selection["kinds"])
@@ -264,18 +266,6 @@ def _check_kinds(kinds) -> tuple[str, ...]:
     if bad:
         raise ValueError(f"unknown candidate kind(s) {', '.join(map(repr, bad))}; choose from {', '.join(KINDS)}")
     return kinds
-
-
-def _check_n_keys(n_keys, n_frames: int) -> int:
-    if isinstance(n_keys, bool) or int(n_keys) != n_keys:
-        raise ValueError(f"n_keys must be an integer, got {n_keys!r}")
-    n_keys = int(n_keys)
-    if not 2 <= n_keys <= n_frames:
-        raise ValueError(
-            f"n_keys must be between 2 (the first and last frames) and the number of frames "
-            f"({n_frames}), got {n_keys}"
-        )
-    return n_keys
 
 
 def _gap_frames(min_gap: float, fps: float) -> int:
@@ -382,10 +372,3 @@ def _add_by_prominence(chosen: np.ndarray, frames: np.ndarray, prominence: np.nd
     return np.union1d(chosen, extra).astype(np.int64)
 
 
-def _split_longest_gaps(chosen: np.ndarray, n: int) -> np.ndarray:
-    keys = sorted(int(k) for k in chosen)
-    while len(keys) < n:
-        gaps = np.diff(keys)
-        i = int(np.argmax(gaps))  # earliest longest gap, for determinism
-        keys.insert(i + 1, keys[i] + int(gaps[i]) // 2)
-    return np.asarray(keys, dtype=np.int64)

@@ -11,7 +11,7 @@ import heapq
 
 import numpy as np
 
-from keyposes.selection.uniform import check_n_keys
+from keyposes.selection._common import check_n_keys
 
 __all__ = ["greedy_keys", "select"]
 

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from keyposes._jit import njit
-from keyposes.selection.uniform import check_n_keys
+from keyposes.selection._common import check_n_keys
 
 __all__ = [
     "OBJECTIVES",

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from keyposes._jit import njit
-from keyposes.selection.uniform import check_n_keys
+from keyposes.selection._common import check_n_keys
 
 __all__ = ["frame_distance", "joint_weights", "select", "threshold_keys"]
 

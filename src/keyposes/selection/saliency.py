@@ -12,7 +12,7 @@ import numpy as np
 from scipy.ndimage import correlate1d
 from scipy.signal import find_peaks
 
-from keyposes.selection.uniform import check_n_keys
+from keyposes.selection._common import check_n_keys, fill_longest_gaps
 
 __all__ = ["curvature", "frame_saliency", "select"]
 
@@ -103,16 +103,6 @@ def frame_saliency(positions, *, fps: float, base_scale: float | None = None, jo
     return total
 
 
-def _fill(keys, n_keys):
-    """Add the midpoint of the longest gap until there are n_keys (ties: the earliest gap)."""
-    keys = sorted(keys)
-    while len(keys) < n_keys:
-        gaps = np.diff(keys)
-        g = int(np.argmax(gaps))
-        keys.insert(g + 1, keys[g] + gaps[g] // 2)
-    return keys
-
-
 def select(clip, *, n_keys: int, base_scale: float | None = None, joints=None,
            min_gap: int | None = None, min_speed: float = 5.0) -> np.ndarray:
     """Keys at the strongest saliency peaks.
@@ -148,5 +138,5 @@ def select(clip, *, n_keys: int, base_scale: float | None = None, joints=None,
     # strongest first; equal saliency goes to the earlier frame
     order = np.lexsort((peaks, -sal[peaks]))
     chosen = peaks[order[: n_keys - 2]]
-    keys = _fill([0, n - 1, *chosen.tolist()], n_keys)
+    keys = fill_longest_gaps([0, n - 1, *chosen.tolist()], n_keys)
     return np.asarray(keys, dtype=np.int64)

@@ -1,3 +1,6 @@
 from keyposes.cli import main
 
-raise SystemExit(main())
+# the guard matters: worker processes of `keyposes batch --jobs N` are spawned and import
+# the main module again, which must not run the command a second time
+if __name__ == "__main__":
+    raise SystemExit(main())

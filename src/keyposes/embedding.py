@@ -292,12 +292,18 @@ def embed(
         raise ValueError("X has no features (0 columns): nothing to embed")
     if settings.pop("standardize"):
         X = _standardize(X)
-    if method == "tsne":
-        Y = _tsne(X, n_components, random_state, progress, **settings)
-    elif method == "pca":
-        Y = _pca(X, n_components, random_state)
-    else:
-        Y = _isomap(X, n_components, **settings)
+    # BLAS on one thread: a multi-threaded SVD or product sums in another order, and t-SNE
+    # amplifies the last bits into other keys. With it, an embedding is the same in this
+    # process, in worker processes and on Dask workers (which set OMP_NUM_THREADS=1).
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        if method == "tsne":
+            Y = _tsne(X, n_components, random_state, progress, **settings)
+        elif method == "pca":
+            Y = _pca(X, n_components)
+        else:
+            Y = _isomap(X, n_components, **settings)
     if method != "tsne" and progress is not None:
         progress(1, 1)
     Y = np.asarray(Y, dtype=np.float64)
@@ -313,7 +319,7 @@ def _standardize(X: np.ndarray) -> np.ndarray:
     return (X - X.mean(axis=0)) / np.where(std > 0, std, 1.0)
 
 
-def _pca(X: np.ndarray, n_components: int, random_state) -> np.ndarray:
+def _pca(X: np.ndarray, n_components: int) -> np.ndarray:
     # numpy's SVD rather than scikit-learn's PCA: the same numbers (checked to 1e-12 on
     # CMU 13_29), without the 2 s it takes to import scikit-learn, which is more than the
     # PCA itself. Signs follow scikit-learn's convention (the largest loading of each

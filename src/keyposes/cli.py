@@ -15,7 +15,10 @@ import sys
 import time
 from pathlib import Path
 
+from keyposes.clip import FEATURES
+from keyposes.embedding import EMBEDDINGS
 from keyposes.errors import FormatError
+from keyposes.pipeline import BUDGET_MEASURES, DEFAULT_METHODS, REBUILDS
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_USAGE = 0, 1, 2
 
@@ -567,10 +570,10 @@ def _add_reading(p):
 
 def _add_common(p, *, budget=True):
     _add_reading(p)
-    p.add_argument("--features", default="channels", choices=("channels", "positions", "quaternions"),
+    p.add_argument("--features", default="channels", choices=FEATURES,
                    help="what is embedded: the file's channels (the paper's), joint positions in cm, or joint "
                         "quaternions (default: %(default)s)")
-    p.add_argument("--rebuild", default="slerp", choices=("slerp", "linear"),
+    p.add_argument("--rebuild", default="slerp", choices=REBUILDS,
                    help="how joint positions (errors in cm, rebuilt BVH) are rebuilt from the keys: slerp of joint "
                         "rotations or linear interpolation of channels; channel errors always use the paper's linear "
                         "rebuild (default: %(default)s)")
@@ -587,7 +590,7 @@ def _add_common(p, *, budget=True):
                             "found by bisecting the count: the keys meet E and one key fewer did not; where a "
                             "method's error does not fall steadily with the count, a smaller count may also meet E")
         p.add_argument("--error-measure", default="position_max_cm",
-                       choices=("position_max_cm", "position_p99_cm", "position_mean_cm", "max_abs", "mae"),
+                       choices=BUDGET_MEASURES,
                        help="the error --max-error limits (default: %(default)s)")
     from keyposes.embedding import TSNE_DEFAULTS as T
 
@@ -610,9 +613,9 @@ def _add_common(p, *, budget=True):
 
 def _add_extract_options(p):
     p.add_argument("--method", default="curves",
-                   choices=("curves", "uniform", "saliency", "quaternion", "greedy", "optimal"),
+                   choices=DEFAULT_METHODS,
                    help="selection method (default: %(default)s, the paper's characteristic curves)")
-    p.add_argument("--embedding", default="tsne", choices=("tsne", "pca", "isomap"),
+    p.add_argument("--embedding", default="tsne", choices=EMBEDDINGS,
                    help="embedding for the curves method (default: %(default)s)")
     p.add_argument("--kinds", default=None,
                    help="candidate kinds of the curves method, comma-separated: extrema, inflections, zero_crossings "

@@ -232,8 +232,8 @@ def embed(
         identical; a different ``n_jobs`` changes the order of floating-point sums and so the
         low bits, which the optimisation can amplify. PCA and Isomap are deterministic.
     progress : callable(iteration, n_iterations) or None, default None
-        Called during long computations (every ``progress_every`` t-SNE iterations, and once
-        with ``(n, n)`` at the end for every method). ``None`` (the library default) is quiet.
+        Called during long computations: every ``progress_every`` t-SNE iterations and with
+        ``(max_iter, max_iter)`` at its end; PCA and Isomap call it once, with ``(1, 1)``. ``None`` (the library default) is quiet.
     **options
         Method settings overriding :data:`TSNE_DEFAULTS`, :data:`PCA_DEFAULTS` or
         :data:`ISOMAP_DEFAULTS`. Common to all: ``standardize`` (bool, default False):

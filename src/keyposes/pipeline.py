@@ -91,7 +91,7 @@ class Comparison:
 
     source: str | None
     n_frames: int
-    n_keys: int
+    n_keys: int | None  # None under an error budget: each method has its own count
     results: dict[str, Extraction]
     error_curves: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     record: dict = field(default_factory=dict)
@@ -545,7 +545,7 @@ def compare(
     return Comparison(
         source=motion.source,
         n_frames=motion.n_frames,
-        n_keys=int(count) if count is not None else -1,
+        n_keys=int(count) if count is not None else None,
         results=results,
         error_curves=curves_out,
         record=record,

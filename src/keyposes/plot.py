@@ -830,14 +830,6 @@ def _as_list(items):
     return [items]
 
 
-def _comparison_methods(comparisons):
-    names: dict[str, None] = {}
-    for comp in comparisons:
-        for name in getattr(comp, "results", {}):
-            names.setdefault(name, None)
-    return list(names)
-
-
 def _results_of(item):
     """(clip name, {method: extraction}) for a comparison or a single extraction."""
     if hasattr(item, "results"):

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from keyposes.io._atomic import atomic_write_text
+from keyposes.plot import _clip_name
 
 __all__ = ["render_report", "write_report", "DEFAULT_PRIMARY", "MAX_PLAYER_FRAMES"]
 
@@ -73,10 +74,6 @@ def _finite(obj):
 
 
 # --------------------------------------------------------------------------- inputs
-
-
-def _clip_name(obj) -> str:
-    return Path(str(getattr(obj, "source", None) or "clip")).name
 
 
 def _method_key(ex) -> str:

@@ -45,11 +45,9 @@ def rest_extent(skeleton) -> float:
         files' local frames point the spine along x), all give their height; in a T-pose
         the arm span, about equal to the height, may win instead, which is as good.
     """
-    offsets = np.asarray(skeleton.offsets, dtype=np.float64)
-    parents = np.asarray(skeleton.parents)
-    pos = np.zeros_like(offsets)
-    for j in range(len(offsets)):
-        pos[j] = offsets[j] + (pos[parents[j]] if parents[j] >= 0 else 0.0)
+    from keyposes.kinematics import rest_positions
+
+    pos = rest_positions(skeleton)
     points = [pos] + [(pos[p] + np.asarray(o, dtype=np.float64))[None] for p, o in skeleton.end_sites]
     points = np.concatenate(points, axis=0)
     if points.size == 0 or not np.isfinite(points).all():

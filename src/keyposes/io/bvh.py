@@ -170,9 +170,6 @@ class _Tokens:
             self.line = self.i
         return True
 
-    def peek(self) -> str | None:
-        return self.buf[0] if self._fill() else None
-
     def next(self, expected: str) -> str:
         if not self._fill():
             raise FormatError(f"file ends, expected {expected}", path=self.path, line=_last_line(self.lines))

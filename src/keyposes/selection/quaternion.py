@@ -146,7 +146,7 @@ def select(clip, *, n_keys: int, weights=None, parents=None, falloff: float = 0.
         Per-joint weights ``w_j``: 1 for every joint by default (the source gives no table);
         ``"hierarchy"`` is ``falloff ** depth`` (``parents`` default to the clip's skeleton's).
     parents : array_like of shape (n_joints,), optional
-        The skeleton's parent array (a Clip does not carry one).
+        The skeleton's parent array (default: ``clip.skeleton.parents``).
     falloff : float
         Weight ratio from a joint to its children for ``"hierarchy"``.
     translation_weight : float

@@ -106,3 +106,18 @@ def test_unknown_names_are_value_errors(walk, walk_clip):
         extract(walk, method="magic", n_keys=4, clip=walk_clip)
     with pytest.raises(ValueError, match="features"):
         extract(walk, features="pixels", clip=walk_clip)
+
+
+def test_optimal_meets_a_channel_budget_with_the_fewest_keys(walk, walk_clip):
+    budget = 10.0  # degrees / file units: the largest channel error allowed
+    opt = extract(walk, method="optimal", max_error=budget, error_measure="max_abs", clip=walk_clip)
+    assert opt.record["errors"]["max_abs"] <= budget
+    for method in ("uniform", "greedy"):
+        other = extract(walk, method=method, max_error=budget, error_measure="max_abs", clip=walk_clip)
+        assert other.record["errors"]["max_abs"] <= budget
+        assert opt.record["n_keys"] <= other.record["n_keys"], method
+    # one key fewer cannot meet the budget, whichever keys are taken
+    from keyposes.selection.optimal import optimal_path
+
+    path = optimal_path(walk_clip.channels, max_keys=opt.record["n_keys"] - 1, objective="max", norm="linf")
+    assert path.errors[opt.record["n_keys"] - 1] > budget

@@ -588,7 +588,8 @@ def _add_common(p, *, budget=True):
         p.add_argument("--max-error", type=float, default=None, metavar="E",
                        help="the fewest keys whose --error-measure stays within E (cm for position measures), "
                             "found by bisecting the count: the keys meet E and one key fewer did not; where a "
-                            "method's error does not fall steadily with the count, a smaller count may also meet E")
+                            "method's error does not fall steadily with the count, a smaller count may also meet E "
+                            "(with --method optimal and --error-measure max_abs the count is exactly the fewest)")
         p.add_argument("--error-measure", default="position_max_cm",
                        choices=BUDGET_MEASURES,
                        help="the error --max-error limits (default: %(default)s)")

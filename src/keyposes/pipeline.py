@@ -322,11 +322,16 @@ def _run(
     t0 = time.perf_counter()
     select = _selector(clip, method, embeddings, embedding=embedding, features=features, options=options)
     if max_error is not None:
-        from keyposes.selection.budget import fewest_keys
+        from keyposes.selection.budget import fewest_keys, fewest_keys_max_error
 
         if not max_error > 0:
             raise ValueError(f"the error budget must be positive, got {max_error}")
-        keys = fewest_keys(select, _budget_error(clip, error_measure, rebuild), max_error, n_max=clip.n_frames)
+        if method == "optimal" and error_measure == "max_abs" and set(options) <= {"features"}:
+            # exact: the minimax programme gives the fewest keys whose largest channel error
+            # (linear rebuild) is within the budget, with no search over counts
+            keys = fewest_keys_max_error(clip.feature_matrix(features), max_error, norm="linf")
+        else:
+            keys = fewest_keys(select, _budget_error(clip, error_measure, rebuild), max_error, n_max=clip.n_frames)
     else:
         keys = select(count)
     ev = evaluate(clip, keys, rebuild=rebuild)

@@ -425,6 +425,30 @@ def _seg_max(X, i, j, linf, stop):
     return worst
 
 
+@njit(inline="always")
+def _narrow_cone(s_lo, s_hi, X, a, b, u, e):
+    """Intersect the slope cone ``[s_lo, s_hi]`` (per feature, in place) with the slopes
+    ``(X[a] - X[b] +- e) / u`` that keep one interior frame within ``e``; True once it is empty."""
+    empty = False
+    for c in range(s_lo.shape[0]):
+        r = X[a, c] - X[b, c]
+        s_lo[c] = max(s_lo[c], (r - e) / u)
+        s_hi[c] = min(s_hi[c], (r + e) / u)
+        if s_lo[c] > s_hi[c]:
+            empty = True
+    return empty
+
+
+@njit(inline="always")
+def _in_cone(X, i, j, s_lo, s_hi):
+    """Whether the slope of the segment ``i -> j`` lies inside the cone in every feature."""
+    for c in range(s_lo.shape[0]):
+        sl = (X[j, c] - X[i, c]) / (j - i)
+        if sl < s_lo[c] or sl > s_hi[c]:
+            return False
+    return True
+
+
 @njit
 def _max_layers(X, max_keys, max_seg, linf):
     """All layers of the "max" programme, exact.
@@ -457,28 +481,12 @@ def _max_layers(X, max_keys, max_seg, linf):
                 if i < j - 1:
                     # frame i + 1 has just become interior: narrow the cone
                     e = best * (1.0 + 1e-9) + 1e-12
-                    u = j - (i + 1.0)
-                    empty = False
-                    for c in range(d):
-                        r = X[j, c] - X[i + 1, c]
-                        a = (r - e) / u
-                        b = (r + e) / u
-                        s_lo[c] = max(s_lo[c], a)
-                        s_hi[c] = min(s_hi[c], b)
-                        if s_lo[c] > s_hi[c]:
-                            empty = True
-                    if empty:
+                    if _narrow_cone(s_lo, s_hi, X, j, i + 1, j - (i + 1.0), e):
                         break
                 p = prev[i]
                 if p >= best:
                     continue
-                inside = True
-                for c in range(d):
-                    sl = (X[j, c] - X[i, c]) / (j - i)
-                    if sl < s_lo[c] or sl > s_hi[c]:
-                        inside = False
-                        break
-                if not inside:
+                if not _in_cone(X, i, j, s_lo, s_hi):
                     continue
                 cost = _seg_max(X, i, j, linf, best)
                 v = max(cost, p)
@@ -517,27 +525,11 @@ def _fewest_max(X, max_error, max_seg, linf):
             for j in range(i + 1, min(n, i + max_seg + 1)):
                 if j > i + 1:
                     # frame j - 1 has just become interior
-                    u = j - 1.0 - i
-                    empty = False
-                    for c in range(d):
-                        r = X[j - 1, c] - X[i, c]
-                        a = (r - e) / u
-                        b = (r + e) / u
-                        s_lo[c] = max(s_lo[c], a)
-                        s_hi[c] = min(s_hi[c], b)
-                        if s_lo[c] > s_hi[c]:
-                            empty = True
-                    if empty:
+                    if _narrow_cone(s_lo, s_hi, X, j - 1, i, j - 1.0 - i, e):
                         break
                 if level[j] >= 0:
                     continue
-                inside = True
-                for c in range(d):
-                    sl = (X[j, c] - X[i, c]) / (j - i)
-                    if sl < s_lo[c] or sl > s_hi[c]:
-                        inside = False
-                        break
-                if not inside:
+                if not _in_cone(X, i, j, s_lo, s_hi):
                     continue
                 if _seg_max(X, i, j, linf, max_error * (1.0 + 1e-12)) <= max_error:
                     level[j] = depth

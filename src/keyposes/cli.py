@@ -13,6 +13,7 @@ import io as _io
 import json
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 from keyposes.clip import FEATURES
@@ -260,6 +261,28 @@ def _summary_line(rec: dict) -> str:
     )
 
 
+def _run_options(args) -> dict:
+    """The pipeline options extract and compare share, from the command line."""
+    return dict(
+        features=args.features,
+        rebuild=args.rebuild,
+        keep_reference_frame=args.keep_reference_frame,
+        random_state=args.random_state,
+        error_measure=args.error_measure,
+    )
+
+
+@contextmanager
+def _settings_for(path):
+    """A setting the library refuses for this clip becomes a usage error naming the file."""
+    try:
+        yield
+    except ValueError as exc:
+        if isinstance(exc, FormatError):
+            raise
+        raise UsageError(f"{path}: {exc}") from None
+
+
 def run_extract(path, args, *, out_dir: Path | None, write_bvh: bool, quiet: bool):
     """Read, extract and write the outputs of one clip; every check comes before any work."""
     from keyposes.io._atomic import same_file
@@ -282,25 +305,17 @@ def run_extract(path, args, *, out_dir: Path | None, write_bvh: bool, quiet: boo
         if same_file(out, path):
             raise UsageError(f"{out}: is the input file; choose another --out folder")
     progress = None if quiet else _Progress(Path(path).name)
-    try:
+    with _settings_for(path):
         ex = extract(
             motion,
             method=args.method,
             embedding=args.embedding,
-            features=args.features,
-            rebuild=args.rebuild,
-            keep_reference_frame=args.keep_reference_frame,
-            random_state=args.random_state,
-            error_measure=args.error_measure,
             embedding_options=emb_opts,
             selector_options=sel_opts,
             progress=progress,
+            **_run_options(args),
             **budget,
         )
-    except ValueError as exc:
-        if isinstance(exc, FormatError):
-            raise
-        raise UsageError(f"{path}: {exc}") from None
     texts = {}
     if outputs:
         texts[outputs[0]] = _dump(ex.record) + "\n"
@@ -372,23 +387,15 @@ def _check_compare_args(args) -> dict:
 def run_compare(motion, args, settings: dict, *, error_curves=False):
     from keyposes.pipeline import compare
 
-    try:
+    with _settings_for(motion.source):
         return compare(
             motion,
-            features=args.features,
             keys_from=args.keys_from,
-            rebuild=args.rebuild,
-            keep_reference_frame=args.keep_reference_frame,
-            random_state=args.random_state,
-            error_measure=args.error_measure,
             error_curves=error_curves,
             progress=None if args.quiet else _Progress(Path(motion.source or "clip").name),
+            **_run_options(args),
             **settings,
         )
-    except ValueError as exc:
-        if isinstance(exc, FormatError):
-            raise
-        raise UsageError(f"{motion.source}: {exc}") from None
 
 
 def compare_files(paths, args, *, error_curves=False) -> list:
@@ -504,11 +511,9 @@ def cmd_batch(args) -> int:
     if missing:
         raise FileNotFoundError(2, "no such file", missing[0])
     settings = dict(
-        method=args.method, embedding=args.embedding, features=args.features, rebuild=args.rebuild,
-        keep_reference_frame=args.keep_reference_frame, random_state=args.random_state,
-        error_measure=args.error_measure, embedding_options=_embedding_options(args),
+        method=args.method, embedding=args.embedding, embedding_options=_embedding_options(args),
         selector_options=_selector_options(args), length_unit=args.length_unit, asf=args.asf,
-        allow_truncated=args.allow_truncated, **_budget(args),
+        allow_truncated=args.allow_truncated, **_run_options(args), **_budget(args),
     )
     if settings["selector_options"] and args.method != "curves":
         raise UsageError(f"--kinds and --min-gap belong to the curves method, not --method {args.method}")

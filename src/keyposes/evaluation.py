@@ -17,7 +17,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from keyposes import metrics
 from keyposes.clip import Clip
+from keyposes.contacts import Contacts, clip_contacts
 from keyposes.errors import SettingsError
+from keyposes.foot_skate import skate_errors
 from keyposes.reconstruction import MODES, interpolate, rebuilt_positions
 
 __all__ = ["Evaluation", "error_of_keys", "evaluate"]
@@ -49,7 +51,7 @@ class Evaluation:
     errors: dict[str, Any]
 
 
-def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp") -> Evaluation:
+def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", contacts: Contacts | None = None) -> Evaluation:
     """Rebuild ``clip`` from ``keys`` (clip rows) and measure the errors.
 
     Parameters
@@ -60,6 +62,9 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp") -> Evaluati
     rebuild : {"slerp", "linear"}
         Joint positions from slerped joint rotations (what an animation system plays) or
         from forward kinematics of the linearly rebuilt channels.
+    contacts : Contacts, optional
+        The original's foot contacts, for the skate measures
+        (:func:`keyposes.foot_skate.skate_errors`); found with the defaults when not given.
 
     Returns
     -------
@@ -80,6 +85,8 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp") -> Evaluati
     P_r = rebuilt_positions(clip, keys, mode=rebuild)
     errors = metrics.channel_errors(clip.channels, X_r, clip.rotation_columns)
     errors.update(metrics.position_errors(clip.positions, P_r, clip.joint_names))
+    contacts = clip_contacts(clip) if contacts is None else contacts
+    errors.update(skate_errors(contacts, clip.positions, P_r, clip.fps))
     return Evaluation(
         rebuilt_channels=X_r,
         rebuilt_positions=P_r,

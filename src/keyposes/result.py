@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from keyposes.clip import Clip
 from keyposes.evaluation import Evaluation
+from keyposes.foot_skate import SKATE_FIELDS
 from keyposes.motion import Motion
 from keyposes.selection import method_key
 from keyposes.settings import Options, Settings
@@ -27,17 +28,20 @@ __all__ = ["BATCH_COLUMNS", "COMPARE_COLUMNS", "TABLE_COLUMNS", "Errors", "Extra
 #: Columns of the comparison table and CSV (after source and method).
 TABLE_COLUMNS = (
     "n_keys", "compression_ratio", "mae", "rmse", "max_abs",
-    "position_mean_cm", "position_p99_cm", "position_max_cm", "seconds",
+    "position_mean_cm", "position_p99_cm", "position_max_cm",
+    "skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original", "seconds",
 )
 #: One method's entry in a comparison record (``keyposes compare --json``).
 COMPARE_COLUMNS = (
     "keys", "n_keys", "compression_ratio", "mae", "rmse", "max_abs", "position_mean_cm", "position_p99_cm",
-    "position_max_cm", "position_max_frame", "position_max_joint", "seconds",
+    "position_max_cm", "position_max_frame", "position_max_joint",
+    "skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original", "seconds",
 )
 #: One clip's row in a batch summary (``summary.json`` and ``summary.csv``).
 BATCH_COLUMNS = (
     "source", "n_frames_used", "n_keys", "compression_ratio", "mae", "position_mean_cm", "position_p99_cm",
-    "position_max_cm", "position_max_frame", "position_max_joint", "seconds",
+    "position_max_cm", "position_max_frame", "position_max_joint",
+    "skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original", "seconds",
 )
 
 
@@ -62,6 +66,16 @@ class Errors:
         File frame of ``position_max_cm``.
     position_max_joint : str
         Joint of ``position_max_cm``.
+    skate_cm : float or None
+        Foot skate of the rebuild (:func:`keyposes.foot_skate.skate_cm`, PhysDiff's "Skate"):
+        mean horizontal displacement per frame of the foot joints the original has in contact,
+        cm. None for a clip without feet (or without a contact).
+    stance_drift_max_cm : float or None
+        The largest distance between a rebuilt foot joint and the original's over the
+        original's contact frames, cm (:func:`keyposes.foot_skate.stance_drift_max_cm`).
+    skating_ratio, skating_ratio_original : float or None
+        GMD's skating ratio (:func:`keyposes.foot_skate.skating_ratio`) of the rebuild and of
+        the original, fractions of the frame pairs.
     """
 
     mae: float
@@ -74,6 +88,10 @@ class Errors:
     position_max_cm: float
     position_max_frame: int
     position_max_joint: str
+    skate_cm: float | None = None
+    stance_drift_max_cm: float | None = None
+    skating_ratio: float | None = None
+    skating_ratio_original: float | None = None
 
     #: The unit of each value.
     UNITS: ClassVar[dict[str, str]] = {
@@ -81,6 +99,8 @@ class Errors:
         "max_abs_frame": "file frame", "max_abs_channel": "channel",
         "position_mean_cm": "cm", "position_p99_cm": "cm", "position_max_cm": "cm",
         "position_max_frame": "file frame", "position_max_joint": "joint",
+        "skate_cm": "cm per frame", "stance_drift_max_cm": "cm",
+        "skating_ratio": "fraction of frame pairs", "skating_ratio_original": "fraction of frame pairs",
     }
 
     @classmethod
@@ -97,6 +117,7 @@ class Errors:
             position_max_cm=e["position_max_cm"],
             position_max_frame=int(e["position_max_frame"]) + clip.start,
             position_max_joint=str(e["position_max_joint"]),
+            **{k: (None if e.get(k) is None else float(e[k])) for k in SKATE_FIELDS},
         )
 
     def to_json(self) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""The command line: ``keyposes info|convert|extract|export|compare|plot|report|batch|demo``.
+"""The command line: ``keyposes info|convert|extract|export|compare|contacts|plot|report|batch|demo``.
 
 One small module per command: parse, build the settings, call the library, print or write.
 Exit codes are mapped from exception types here, in :func:`main`: 0 on success, 1 for a bad
@@ -15,13 +15,13 @@ import sys
 from collections.abc import Sequence
 
 from keyposes import __version__
-from keyposes.cli import batch, compare, convert, export, extract, info, plot, report
+from keyposes.cli import batch, compare, contacts, convert, export, extract, info, plot, report
 from keyposes.errors import FormatError, MissingExtraError, OutputError, SettingsError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_USAGE", "build_parser", "main"]
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_USAGE = 0, 1, 2
-COMMANDS = (info, convert, extract, export, compare, plot, report, batch)
+COMMANDS = (info, convert, extract, export, compare, contacts, plot, report, batch)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -137,8 +137,20 @@ def summary_line(r: Result) -> str:
         f"MAE {e.mae:.4g}, RMSE {e.rmse:.4g}, max {e.max_abs:.4g} ({e.max_abs_channel} at frame {e.max_abs_frame}); "
         f"{point_word(r.format)} {e.position_mean_cm:.3g} cm mean, {e.position_p99_cm:.3g} cm p99, "
         f"{e.position_max_cm:.3g} cm max ({e.position_max_joint} at frame {e.position_max_frame}); "
-        f"{r.seconds:.2f} s"
+        f"{skate_text(e)}{r.seconds:.2f} s"
     )
+
+
+def _opt(v: float | None, fmt: str, none: str = "-") -> str:
+    return none if v is None else format(v, fmt)
+
+
+def skate_text(e: Any) -> str:
+    """The feet of an :class:`~keyposes.result.Errors`, for :func:`summary_line` ("" without feet)."""
+    if e.skating_ratio_original is None:
+        return ""
+    return (f"feet: skate {_opt(e.skate_cm, '.3g')} cm/frame, stance drift {_opt(e.stance_drift_max_cm, '.3g')} cm "
+            f"max, skating ratio {e.skating_ratio:.3f} (original {e.skating_ratio_original:.3f}); ")
 
 
 def comparison_table(comparisons: Sequence[Comparison]) -> str:
@@ -149,20 +161,27 @@ def comparison_table(comparisons: Sequence[Comparison]) -> str:
         lines.append(f"{c.source}: {last - first + 1} frames used (file frames {first}-{last})")
         lines.append(
             f"  {'method':<16}{'keys':>6}{'ratio %':>9}{'MAE':>10}{'RMSE':>10}{'max':>10}"
-            f"{'mean cm':>9}{'p99 cm':>9}{'max cm':>9}{'s':>8}"
+            f"{'mean cm':>9}{'p99 cm':>9}{'max cm':>9}{'skate':>7}{'drift':>7}{'skating':>8}{'s':>8}"
         )
         for name, ex in c.results.items():
             r = ex.result.row()
             lines.append(
                 f"  {name:<16}{r['n_keys']:>6}{100 * r['compression_ratio']:>9.2f}{r['mae']:>10.4f}{r['rmse']:>10.4f}"
                 f"{r['max_abs']:>10.3f}{r['position_mean_cm']:>9.3f}{r['position_p99_cm']:>9.3f}"
-                f"{r['position_max_cm']:>9.3f}{r['seconds']:>8.2f}"
+                f"{r['position_max_cm']:>9.3f}{_opt(r['skate_cm'], '.3f'):>7}{_opt(r['stance_drift_max_cm'], '.2f'):>7}"
+                f"{_opt(r['skating_ratio'], '.3f'):>8}{r['seconds']:>8.2f}"
             )
+        first_row = next(iter(c.results.values()), None)
+        if first_row is not None and first_row.result.errors.skating_ratio_original is not None:
+            lines.append(f"  {'original':<16}{'':>6}{'':>9}{'':>10}{'':>10}{'':>10}{'':>9}{'':>9}{'':>9}{'':>7}"
+                         f"{'':>7}{first_row.result.errors.skating_ratio_original:>8.3f}")
         lines.append("")
     lines.append(
         "MAE, RMSE, max: the paper's channel errors (degrees and file units) of the linear rebuild; "
         "cm: joint (marker) position errors of the --rebuild rebuild (default slerp) over every joint in every "
-        "frame: their mean, 99th percentile and largest."
+        "frame: their mean, 99th percentile and largest. Feet (docs/contacts.md): skate, the rebuilt foot joints' "
+        "mean horizontal slide per frame where the original is in contact (cm, PhysDiff's); drift, the largest "
+        "distance from the original's planted foot joint (cm); skating, GMD's skating ratio ('-': no feet)."
     )
     lines.append(
         "'optimal' minimises the total squared channel error of the linear rebuild at this count, so no row has a "

@@ -13,7 +13,7 @@ show; the arrays are indexed by clip row (``Extraction.key_rows`` for the keys).
 
 Families: :mod:`~keyposes.plot.curves` (curves, manifold), :mod:`~keyposes.plot.poses`,
 :mod:`~keyposes.plot.errors` (errors over time, error curves), :mod:`~keyposes.plot.bars`
-(compression, MAE); colours and labels in :mod:`~keyposes.plot._style`.
+(compression, MAE), :mod:`~keyposes.plot.contacts` (feet); colours and labels in :mod:`~keyposes.plot._style`.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from keyposes.io._atomic import atomic_write_bytes
 from keyposes.plot._style import SAVE_FORMATS, method_label
 from keyposes.plot._style import _matplotlib as require
 from keyposes.plot.bars import plot_compression, plot_mae
+from keyposes.plot.contacts import plot_contacts
 from keyposes.plot.curves import plot_curves, plot_manifold
 from keyposes.plot.errors import plot_error_curves, plot_errors
 from keyposes.plot.poses import MAX_POSES, plot_poses
@@ -37,6 +38,7 @@ __all__ = [
     "SAVE_FORMATS",
     "method_label",
     "plot_compression",
+    "plot_contacts",
     "plot_curves",
     "plot_error_curves",
     "plot_errors",
@@ -99,6 +101,7 @@ KINDS: dict[str, Callable[..., Any]] = {
     "errors": plot_errors,
     "compression": plot_compression,
     "mae": plot_mae,
+    "contacts": plot_contacts,
 }
 """Figure kind name -> function, for the CLI. ``compression`` and ``mae`` take a list of
 comparisons; the others take one extraction (``errors`` also an optional comparison)."""

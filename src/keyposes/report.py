@@ -181,7 +181,10 @@ def player_data(ex, *, max_frames=MAX_PLAYER_FRAMES) -> dict:
         ``joint_names``, ``parents``, ``fps``, ``start``, ``frames`` (S,) 0-based,
         ``step``, ``orig`` and ``rebuilt`` (S * n_joints * 3) ints or None, ``keys``,
         ``pos_err`` (S,) cm, ``chan_err`` (S,), ``along`` [x, z], ``root`` (S * 2) the
-        root's ground position (x, z) in tenths of a cm (the camera follows it), ``method``.
+        root's ground position (x, z) in tenths of a cm (the camera follows it), ``method``,
+        ``contacts``: the original's foot contacts (:func:`keyposes.contacts.clip_contacts`) as
+        ``{"joints": [names], "spans": [[[first, last], ...] per joint], "apexes": [...],
+        "holds": [[first, last], ...]}``, 0-based frames like ``keys``.
     """
     P = np.asarray(ex.positions, dtype=float)
     R = np.asarray(ex.rebuilt_positions, dtype=float) if ex.rebuilt_positions is not None else None
@@ -233,7 +236,18 @@ def player_data(ex, *, max_frames=MAX_PLAYER_FRAMES) -> dict:
         "root": np.round(geometry.root_track(P, markers=markers)[frames][:, [0, 2]] * 10.0).astype(np.int64)
         .reshape(-1).tolist(),
         "method": _method_key(ex),
+        "contacts": _contacts_data(ex),
     }
+
+
+def _contacts_data(ex) -> dict:
+    """The contact lanes of the player (0-based frames, both ends of a span included)."""
+    from keyposes.contacts import clip_contacts
+
+    c = clip_contacts(ex.clip)
+    spans = c.spans()
+    return {"joints": list(c.names), "spans": [[list(s) for s in spans[n]] for n in c.names],
+            "apexes": [int(a) for a in c.apexes], "holds": [list(h) for h in c.holds], "note": c.note}
 
 
 # --------------------------------------------------------------------------- figures
@@ -312,6 +326,8 @@ _SUMMARY_COLS = (
     ("ratio_pct", "ratio (%)", "{:.2f}"), ("mae", "MAE", "{:.4g}"), ("position_mean_cm", "pos. mean (cm)", "{:.3g}"),
     ("position_p99_cm", "pos. p99 (cm)", "{:.3g}"), ("position_max_cm", "pos. max (cm)", "{:.3g}"),
     ("position_max_frame", "worst frame", "{:.0f}"), ("position_max_joint", "worst joint", None),
+    ("skate_cm", "skate (cm/frame)", "{:.3g}"), ("stance_drift_max_cm", "stance drift (cm)", "{:.3g}"),
+    ("skating_ratio", "skating ratio", "{:.3f}"), ("skating_ratio_original", "skating ratio, original", "{:.3f}"),
     ("seconds", "time (s)", "{:.2f}"),
 )
 
@@ -373,6 +389,8 @@ _METHOD_COLS = (
     ("mae", "MAE", "{:.4g}"), ("rmse", "RMSE", "{:.4g}"), ("position_mean_cm", "pos. mean (cm)", "{:.3g}"),
     ("position_p99_cm", "pos. p99 (cm)", "{:.3g}"), ("position_max_cm", "pos. max (cm)", "{:.3g}"),
     ("position_max_frame", "worst frame", "{:.0f}"), ("position_max_joint", "worst joint", None),
+    ("skate_cm", "skate (cm/frame)", "{:.3g}"), ("stance_drift_max_cm", "stance drift (cm)", "{:.3g}"),
+    ("skating_ratio", "skating ratio", "{:.3f}"), ("skating_ratio_original", "skating ratio, original", "{:.3f}"),
     ("seconds", "time (s)", "{:.2f}"),
 )
 
@@ -399,6 +417,7 @@ def _player_html(pid, json_id, ex):
   <div class="kp-timeline" title="position error over time; red marks are the {n_keys} key frames (click one to jump)">
     <canvas class="kp-errcanvas"></canvas><div class="kp-cursor"></div>
   </div>
+  <div class="kp-contacts" aria-label="foot contacts of the original, under the key marks"></div>
   <div class="kp-status"><span class="kp-keyflag">-</span> &middot; mean joint position error
     <output class="kp-poserr">-</output> cm &middot; mean channel error <output class="kp-chanerr">-</output>
     &middot; worst joint <output class="kp-worst">-</output></div>
@@ -434,7 +453,9 @@ def _clip_section(i, clip, sid, *, figures, max_player_frames, max_poses):
             if step > 1 else " The arrow keys step one frame.")
     parts.append(
         '<p class="muted">Original (dark) and rebuilt from the keys (orange), overlaid, camera following the root. '
-        "Click a red mark on the timeline to jump to that key frame." + _h(note) + "</p>"
+        "Click a red mark on the timeline to jump to that key frame. Under it, one lane per foot joint: the "
+        "frames the original has it planted (docs/contacts.md), then the jump apexes and the holds." + _h(note)
+        + "</p>"
     )
     parts.append(_player_html(f"player-{i}", json_id, ex))
     parts.append(f'<script type="application/json" id="{json_id}">{script_json(data)}</script>')

@@ -9,7 +9,9 @@
  *   pos_err [S]     mean joint position error per sample, cm,
  *   chan_err [S]    mean absolute channel error per sample,
  *   along [x, z]    the horizontal axis of the default camera,
- *   root [S * 2]    the root's ground position (x, z) per sample, tenths of a cm.
+ *   root [S * 2]    the root's ground position (x, z) per sample, tenths of a cm,
+ *   contacts        {joints [F], spans [F][[first, last], ...], apexes [..], holds [[first, last], ..]},
+ *                   0-based frames: drawn as lanes under the key marks, on the same frame axis.
  * Text from the data is only ever set through textContent, never parsed as HTML.
  */
 (function () {
@@ -47,12 +49,14 @@
     this.timeline = el.querySelector(".kp-timeline");
     this.errCanvas = el.querySelector(".kp-errcanvas");
     this.cursor = el.querySelector(".kp-cursor");
+    this.contactsEl = el.querySelector(".kp-contacts");
 
     this.slider.min = "0";
     this.slider.max = String(this.S - 1);
     this.slider.value = "0";
     this.prepareView();
     this.buildTimeline();
+    this.buildContacts();
 
     this.slider.addEventListener("input", function () { self.pause(); self.show(parseInt(self.slider.value, 10)); });
     this.playBtn.addEventListener("click", function () { if (self.playing) self.pause(); else self.play(); });
@@ -135,6 +139,50 @@
       self.show(self.nearestSample(f));
     });
     this.drawTimeline();
+  };
+
+  // One lane per foot joint (its contact spans), then the apexes and the holds, on the
+  // timeline's frame axis: a span [a, b] covers frames a - 0.5 .. b + 0.5 of n - 1.
+  Player.prototype.buildContacts = function () {
+    var c = this.d.contacts, box = this.contactsEl, n = this.nFrames;
+    if (!box || !c) return;
+    function pct(f) { return n > 1 ? Math.max(0, Math.min(100, 100 * f / (n - 1))) : 0; }
+    function lane(label, cls) {
+      var row = document.createElement("div");
+      row.className = "kp-lane " + cls;
+      row.dataset.lane = label;
+      var name = document.createElement("span");
+      name.className = "kp-lane-name";
+      name.textContent = label;
+      row.appendChild(name);
+      box.appendChild(row);
+      return row;
+    }
+    function bar(row, a, b, cls, title) {
+      var s = document.createElement("span");
+      s.className = cls;
+      s.dataset.first = String(a);
+      s.dataset.last = String(b);
+      s.style.left = pct(a - 0.5) + "%";
+      s.style.width = Math.max(0, pct(b + 0.5) - pct(a - 0.5)) + "%";
+      s.title = title;
+      row.appendChild(s);
+    }
+    var start = this.d.start;
+    for (var j = 0; j < c.joints.length; j++) {
+      var row = lane(c.joints[j], "kp-lane-foot");
+      for (var k = 0; k < c.spans[j].length; k++) {
+        var sp = c.spans[j][k];
+        bar(row, sp[0], sp[1], "kp-contact", c.joints[j] + " planted, frames " + (start + sp[0]) + "-" + (start + sp[1]));
+      }
+    }
+    if (c.joints.length === 0) lane(c.note || "no feet", "kp-lane-none");
+    var ap = lane("jump apexes", "kp-lane-apex");
+    for (var a = 0; a < c.apexes.length; a++) bar(ap, c.apexes[a], c.apexes[a], "kp-apex", "jump apex, frame " + (start + c.apexes[a]));
+    var ho = lane("holds", "kp-lane-hold");
+    for (var h = 0; h < c.holds.length; h++) {
+      bar(ho, c.holds[h][0], c.holds[h][1], "kp-hold", "hold, frames " + (start + c.holds[h][0]) + "-" + (start + c.holds[h][1]));
+    }
   };
 
   Player.prototype.nearestSample = function (f) {

@@ -242,3 +242,69 @@ Frame Time: 0.0333333
 1 2 3 4 5 6 7 8 9
 1.5 2.5 3.5 4.5 5.5 6.5 7.5 8.5 9.5
 """
+
+
+# --------------------------------------------------------------------------- feet
+# A walk whose contacts are known by construction (tests of contacts and foot skate).
+
+PLANTED_NAMES = ("Hips", "LeftUpLeg", "LeftFoot", "LeftToeBase", "RightUpLeg", "RightFoot", "RightToeBase")
+PLANTED_PARENTS = (-1, 0, 1, 2, 0, 4, 5)
+FLOOR = 3.0  # cm: the floor is not at 0
+ANKLE_UP = 8.0  # the ankle sits 8 cm above the sole
+
+
+def planted_skeleton(names=PLANTED_NAMES, parents=PLANTED_PARENTS):
+    n = len(names)
+    return Skeleton(names=names, parents=np.array(parents), offsets=np.zeros((n, 3)), channels=((),) * n)
+
+
+def planted_walk(*, step_frames=30, n_steps=6, jump_frames=24, hold_frames=15):
+    """World positions (n, 7, 3) cm, y up, of feet that alternate plants and swings, then a
+    jump with both feet off the floor, then a hold; and the contact mask of each foot joint
+    (LeftFoot, LeftToeBase, RightFoot, RightToeBase) by construction.
+
+    A planted foot stays exactly still on the floor; a swinging foot is 12 cm up from its
+    first swing frame to its last (so no threshold is on a boundary), moving forward only on
+    the interior swing frames, so its speed on the planted frames is 0."""
+    frames = []
+    contact = []
+    left_x, right_x = 0.0, 30.0
+    hips_y = 90.0
+    for s in range(n_steps):
+        swing_left = s % 2 == 0
+        for t in range(step_frames):
+            if swing_left:
+                if 1 <= t <= step_frames - 2:
+                    left_x += 60.0 / (step_frames - 2)
+                lx, ly, rx, ry = left_x, 12.0, right_x, 0.0
+                contact.append((False, False, True, True))
+            else:
+                if 1 <= t <= step_frames - 2:
+                    right_x += 60.0 / (step_frames - 2)
+                lx, ly, rx, ry = left_x, 0.0, right_x, 12.0
+                contact.append((True, True, False, False))
+            frames.append((lx, ly, rx, ry, hips_y))
+        # both feet down for a few frames between steps
+        for _ in range(6):
+            frames.append((left_x, 0.0, right_x, 0.0, hips_y))
+            contact.append((True, True, True, True))
+    rise = [4 * a * (1 - a) for a in np.arange(1, jump_frames + 1) / (jump_frames + 1)]
+    apex = len(frames) + int(np.argmax(rise))
+    for up in rise:  # a jump: the hips rise and fall, both feet 20 cm up at least
+        frames.append((left_x, 20.0 + 30 * up, right_x, 20.0 + 30 * up, hips_y + 30 * up))
+        contact.append((False, False, False, False))
+    first_hold = len(frames)
+    for _ in range(hold_frames):
+        frames.append((left_x, 0.0, right_x, 0.0, hips_y))
+        contact.append((True, True, True, True))
+    F = np.array(frames)
+    n = len(F)
+    P = np.zeros((n, 7, 3))
+    P[:, 0] = np.stack([(F[:, 0] + F[:, 2]) / 2, F[:, 4], np.zeros(n)], axis=1)
+    P[:, 1] = P[:, 0] + [-10, -40, 0]
+    P[:, 4] = P[:, 0] + [10, -40, 0]
+    for foot, toe, x, y, z in ((2, 3, F[:, 0], F[:, 1], -10.0), (5, 6, F[:, 2], F[:, 3], 10.0)):
+        P[:, foot] = np.stack([x, FLOOR + ANKLE_UP + y, np.full(n, z)], axis=1)
+        P[:, toe] = np.stack([x + 15.0, FLOOR + y, np.full(n, z)], axis=1)
+    # the hold: both feet planted and the hips still, over the last frames
+    return P, np.array(contact, dtype=bool), apex, (first_hold, n - 1)

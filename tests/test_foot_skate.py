@@ -9,7 +9,10 @@ import pytest
 import keyposes as kp
 from keyposes.contacts import detect_contacts
 from keyposes.foot_skate import skate_cm, skate_errors, skating_ratio, stance_drift_max_cm
-from test_contacts import NAMES, _skeleton, synthetic_walk
+
+from builders import PLANTED_NAMES as NAMES
+from builders import planted_skeleton as _skeleton
+from builders import planted_walk as synthetic_walk
 
 
 def test_the_original_does_not_skate_against_itself():

@@ -344,10 +344,7 @@ def _apexes(P, parents, up, in_contact, min_flight, fps) -> NDArray[np.int64]:
     n = P.shape[0]
     if n < 3:
         return np.zeros(0, dtype=np.int64)
-    if parents is None:
-        root = body.root_track(P, markers=True)
-    else:
-        root = body.root_track(P, body.body_root(P, parents))
+    root = body.root_track(P, markers=True) if parents is None else body.root_track(P, body.body_root(P, parents))
     y = root[:, up]
     v = np.gradient(y)
     out = []

@@ -5,8 +5,17 @@ from __future__ import annotations
 import numpy as np
 
 from keyposes.body import side
-from keyposes.plot._style import KEY_COLOR, ORIGINAL_COLOR, SIDE_COLORS, _describe, _figure, \
-    _fit_texts, _frame_axis, _keys, _legend
+from keyposes.plot._style import (
+    KEY_COLOR,
+    ORIGINAL_COLOR,
+    SIDE_COLORS,
+    _describe,
+    _figure,
+    _fit_texts,
+    _frame_axis,
+    _keys,
+    _legend,
+)
 
 __all__ = ["plot_contacts"]
 

@@ -1,0 +1,180 @@
+"""Forced keys: rows every selector's keys must hold (an animator's locked keys, contact
+onsets and releases, jump apexes, the two ends of every hold).
+
+Two ways to honour them, both pure functions of callables the door gives:
+
+* **Exactly**, for a programme that is optimal per stretch of frames (the exact optima): a key
+  set that holds every forced key splits at them into *sections* ``[f_i, f_{i+1}]`` whose
+  segments never cross a forced key, and every error these programmes measure (a frame's
+  rebuild error, hence a segment's cost) depends only on the frames of its own segment. So
+
+  - the fewest keys within a per-frame bound is the union of each section's fewest
+    (:func:`fewest_by_sections`): a smaller set would have fewer keys in some section, all
+    within the bound there, contradicting that section's optimum;
+  - the best ``K`` keys for a max objective are ``min`` over the counts ``k_s`` (summing to
+    ``K + S - 1`` for ``S`` sections, the shared forced keys counted once) of
+    ``max_s c_s(k_s)``, and for a summed objective of ``sum_s c_s(k_s)``, where ``c_s(k)`` is
+    section ``s``'s optimum with ``k`` keys; :func:`combine_counts` solves that small
+    knapsack exactly (O(S K^2)).
+
+* **By merging**, for every other selector (:func:`merge_forced`): the selector's keys for the
+  largest count whose union with the forced keys fits the budget, then, while keys are
+  missing, the longest gap between keys split at its middle (ties: the earliest gap). Exactly
+  ``K`` keys, every forced key among them.
+
+Frames here are rows of the clip (0 .. n_frames - 1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from keyposes.errors import SettingsError
+
+__all__ = [
+    "combine_counts",
+    "fewest_by_sections",
+    "fill_gaps",
+    "forced_rows",
+    "merge_forced",
+    "sections",
+]
+
+KeysOfCount = Callable[[int], NDArray[np.int64]]
+
+
+def forced_rows(forced: ArrayLike | None, n_frames: int, *, what: str = "forced key") -> NDArray[np.int64]:
+    """The forced rows, sorted and unique, with the first and last row added.
+
+    A row outside ``0 .. n_frames - 1`` or not a whole number is a ``SettingsError``."""
+    rows = np.asarray([] if forced is None else forced)
+    if rows.size and (rows.dtype.kind not in "iu" and not np.all(np.mod(rows.astype(float), 1) == 0)):
+        raise SettingsError(f"a {what} must be a whole frame number, got {rows.tolist()}")
+    rows = rows.astype(np.int64).reshape(-1)
+    bad = rows[(rows < 0) | (rows >= n_frames)]
+    if bad.size:
+        raise SettingsError(f"{what} {int(bad[0])} is outside the {n_frames} frames used")
+    return np.union1d(rows, [0, n_frames - 1]).astype(np.int64)
+
+
+def check_count(n_keys: int, forced: NDArray[np.int64]) -> None:
+    """Refuse a count below the number of forced keys (both ends included)."""
+    if n_keys < len(forced):
+        raise SettingsError(f"{n_keys} keys cannot hold the {len(forced)} forced keys (the first and last frame "
+                            "included): ask for more keys, or force fewer")
+
+
+def fill_gaps(keys: ArrayLike, n_keys: int) -> NDArray[np.int64]:
+    """``keys`` (sorted rows, first and last included) grown to ``n_keys`` by splitting the
+    longest gap at its middle, ties to the earliest gap, until the count is met (every gap of
+    one frame is full: then ``n_keys`` cannot be met and a ``ValueError`` is raised)."""
+    out = sorted(int(k) for k in np.unique(np.asarray(keys, dtype=np.int64)))
+    while len(out) < n_keys:
+        gaps = np.diff(out)
+        g = int(np.argmax(gaps))
+        if gaps[g] < 2:
+            raise ValueError(f"{n_keys} keys do not fit in {out[-1] - out[0] + 1} frames")
+        out.insert(g + 1, out[g] + int(gaps[g]) // 2)
+    return np.array(out, dtype=np.int64)
+
+
+def merge_forced(keys_of: KeysOfCount, n_keys: int, forced: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Exactly ``n_keys`` keys holding every row of ``forced`` (see the module notes).
+
+    Parameters
+    ----------
+    keys_of : callable
+        ``count -> keys`` of the selector (sorted rows, first and last included).
+    n_keys : int
+    forced : ndarray of int64
+        From :func:`forced_rows` (first and last row included).
+    """
+    check_count(n_keys, forced)
+    best = forced
+    # the union grows with the count by at most one key per key asked for, so start where the
+    # union cannot yet be too large and go up while it fits
+    for count in range(max(2, n_keys - len(forced) + 2), n_keys + 1):
+        merged = np.union1d(keys_of(count), forced)
+        if len(merged) > n_keys:
+            break
+        best = merged
+        if len(merged) == n_keys:
+            break
+    return fill_gaps(best, n_keys)
+
+
+def sections(forced: NDArray[np.int64]) -> list[tuple[int, int]]:
+    """The stretches ``(first, last)`` between consecutive forced rows."""
+    f = [int(v) for v in forced]
+    return list(zip(f[:-1], f[1:], strict=True))
+
+
+def fewest_by_sections(fewest_in: Callable[[int, int], NDArray[np.int64]],
+                       forced: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The union of each section's fewest keys.
+
+    ``fewest_in(a, b)`` gives the fewest keys of the frames ``a .. b`` as rows relative to
+    ``a`` (``0`` and ``b - a`` included)."""
+    keys: list[int] = [int(forced[0])]
+    for a, b in sections(forced):
+        if b - a < 2:
+            keys.append(b)
+            continue
+        part = np.asarray(fewest_in(a, b), dtype=np.int64) + a
+        keys.extend(int(k) for k in part[1:])
+    return np.array(keys, dtype=np.int64)
+
+
+def combine_counts(costs: Iterable[ArrayLike], n_keys: int, *, summed: bool) -> tuple[list[int], float]:
+    """The counts per section that minimise the combined optimum, and that optimum.
+
+    Parameters
+    ----------
+    costs : iterable of array_like
+        Per section, ``c[k]`` its optimum with ``k`` keys (``k >= 2``; entries below 2 and
+        ``inf`` mean impossible). A section of 1 or 2 frames has only ``k = 2`` (cost 0).
+    n_keys : int
+        Keys in all (forced keys shared by two sections counted once).
+    summed : bool
+        Sum the sections' costs (squared errors) or take their largest (worst errors).
+
+    Returns
+    -------
+    counts : list of int
+        Keys per section, both its ends included.
+    value : float
+    """
+    cs = [np.asarray(c, dtype=np.float64) for c in costs]
+    S = len(cs)
+    # best[t]: the best value of the first s sections holding t keys counted once (their first
+    # key, then every section's keys but its first)
+    best = np.full(n_keys + 1, np.inf)
+    best[1] = 0.0
+    choice = []
+    for c in cs:
+        new = np.full(n_keys + 1, np.inf)
+        arg = np.zeros(n_keys + 1, dtype=np.int64)
+        for t in range(1, n_keys + 1):
+            if not np.isfinite(best[t]):
+                continue
+            for k in range(2, min(len(c), n_keys - t + 2)):
+                if not np.isfinite(c[k]):
+                    continue
+                v = best[t] + c[k] if summed else max(best[t], c[k])
+                u = t + k - 1
+                if v < new[u]:
+                    new[u], arg[u] = v, k
+        choice.append(arg)
+        best = new
+    if not np.isfinite(best[n_keys]):
+        raise SettingsError(f"{n_keys} keys cannot be spread over the {S} stretches between the forced keys")
+    counts = []
+    t = n_keys
+    for s in range(S - 1, -1, -1):
+        k = int(choice[s][t])
+        counts.append(k)
+        t -= k - 1
+    return counts[::-1], float(best[n_keys])

@@ -40,6 +40,7 @@ __all__ = [
     "fill_gaps",
     "forced_rows",
     "merge_forced",
+    "optimum_by_sections",
     "sections",
 ]
 
@@ -178,3 +179,32 @@ def combine_counts(costs: Iterable[ArrayLike], n_keys: int, *, summed: bool) -> 
         counts.append(k)
         t -= k - 1
     return counts[::-1], float(best[n_keys])
+
+
+#: ``(first, last, max_keys) -> (costs, keys_of)`` of one section: ``costs[k]`` the optimum with
+#: ``k`` keys of the frames ``first .. last`` (``k >= 2``), ``keys_of(k)`` those keys relative to
+#: ``first``.
+SectionPath = Callable[[int, int, int], tuple[ArrayLike, KeysOfCount]]
+
+
+def optimum_by_sections(path_of: SectionPath, forced: NDArray[np.int64], n_keys: int, *,
+                        summed: bool) -> tuple[NDArray[np.int64], float]:
+    """The optimal ``n_keys`` keys holding every forced row, and their value (see the module
+    notes): each section's programme for every count it may take, then :func:`combine_counts`."""
+    check_count(n_keys, forced)
+    parts = sections(forced)
+    cap = n_keys - len(parts) + 1  # every other section keeps at least its two ends
+    costs, keys_of = [], []
+    for a, b in parts:
+        if b - a < 2:
+            costs.append(np.array([np.inf, np.inf, 0.0]))
+            keys_of.append(lambda k, m=b - a: np.array([0, m], dtype=np.int64))
+            continue
+        c, f = path_of(a, b, min(b - a + 1, cap))
+        costs.append(np.asarray(c, dtype=np.float64))
+        keys_of.append(f)
+    counts, value = combine_counts(costs, n_keys, summed=summed)
+    keys = {int(forced[0])}
+    for (a, _), k, f in zip(parts, counts, keys_of, strict=True):
+        keys.update(int(v) + a for v in f(k))
+    return np.array(sorted(keys), dtype=np.int64), value

@@ -20,7 +20,9 @@ Two ways to honour them, both pure functions of callables the door gives:
 * **By merging**, for every other selector (:func:`merge_forced`): the selector's keys for the
   largest count whose union with the forced keys fits the budget, then, while keys are
   missing, the longest gap between keys split at its middle (ties: the earliest gap). Exactly
-  ``K`` keys, every forced key among them.
+  ``K`` keys, every forced key among them. With a least spacing ``m``, keys closer than ``m``
+  to the key before them (or to the next forced key) are dropped first (:func:`space_keys`),
+  and a gap is split only where both halves keep ``m`` frames.
 
 Frames here are rows of the clip (0 .. n_frames - 1).
 """
@@ -42,6 +44,7 @@ __all__ = [
     "merge_forced",
     "optimum_by_sections",
     "sections",
+    "space_keys",
 ]
 
 KeysOfCount = Callable[[int], NDArray[np.int64]]
@@ -68,22 +71,49 @@ def check_count(n_keys: int, forced: NDArray[np.int64]) -> None:
                             "included): ask for more keys, or force fewer")
 
 
-def fill_gaps(keys: ArrayLike, n_keys: int) -> NDArray[np.int64]:
+def fill_gaps(keys: ArrayLike, n_keys: int, *, min_spacing: int = 1) -> NDArray[np.int64]:
     """``keys`` (sorted rows, first and last included) grown to ``n_keys`` by splitting the
-    longest gap at its middle, ties to the earliest gap, until the count is met (every gap of
-    one frame is full: then ``n_keys`` cannot be met and a ``ValueError`` is raised)."""
+    longest gap at its middle, ties to the earliest gap, until the count is met. A gap is split
+    only when both halves keep ``min_spacing`` frames; when none can be, ``n_keys`` cannot be met
+    and a ``SettingsError`` is raised."""
     out = sorted(int(k) for k in np.unique(np.asarray(keys, dtype=np.int64)))
     while len(out) < n_keys:
         gaps = np.diff(out)
         g = int(np.argmax(gaps))
-        if gaps[g] < 2:
-            raise ValueError(f"{n_keys} keys do not fit in {out[-1] - out[0] + 1} frames")
+        if gaps[g] < max(2, 2 * min_spacing):
+            spaced = f" at least {min_spacing} frames apart" if min_spacing > 1 else ""
+            raise SettingsError(f"{n_keys} keys{spaced} do not fit in the {out[-1] - out[0] + 1} frames with these "
+                                "forced keys")
         out.insert(g + 1, out[g] + int(gaps[g]) // 2)
     return np.array(out, dtype=np.int64)
 
 
-def merge_forced(keys_of: KeysOfCount, n_keys: int, forced: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Exactly ``n_keys`` keys holding every row of ``forced`` (see the module notes).
+def space_keys(keys: ArrayLike, forced: NDArray[np.int64], min_spacing: int) -> NDArray[np.int64]:
+    """``keys`` with every key closer than ``min_spacing`` frames to a key kept before it (or to
+    the next forced key) dropped, scanning left to right; forced keys always stay (they are
+    ``min_spacing`` apart, :func:`keyposes.key_constraints.resolve` checks)."""
+    f = [int(v) for v in forced]
+    fset = set(f)
+    kept: list[int] = []
+    nxt = 0
+    for k in sorted({int(v) for v in np.asarray(keys, dtype=np.int64)} | fset):
+        while nxt < len(f) and f[nxt] < k:
+            nxt += 1
+        if k in fset:
+            kept.append(k)
+            continue
+        if kept and k - kept[-1] < min_spacing:
+            continue
+        if nxt < len(f) and f[nxt] - k < min_spacing:
+            continue
+        kept.append(k)
+    return np.array(kept, dtype=np.int64)
+
+
+def merge_forced(keys_of: KeysOfCount, n_keys: int, forced: NDArray[np.int64], *,
+                 min_spacing: int = 1) -> NDArray[np.int64]:
+    """Exactly ``n_keys`` keys holding every row of ``forced`` (see the module notes), no two
+    closer than ``min_spacing`` frames (:func:`space_keys`, then gaps split as far apart).
 
     Parameters
     ----------
@@ -99,12 +129,14 @@ def merge_forced(keys_of: KeysOfCount, n_keys: int, forced: NDArray[np.int64]) -
     # union cannot yet be too large and go up while it fits
     for count in range(max(2, n_keys - len(forced) + 2), n_keys + 1):
         merged = np.union1d(keys_of(count), forced)
+        if min_spacing > 1:
+            merged = space_keys(merged, forced, min_spacing)
         if len(merged) > n_keys:
             break
         best = merged
         if len(merged) == n_keys:
             break
-    return fill_gaps(best, n_keys)
+    return fill_gaps(best, n_keys, min_spacing=min_spacing)
 
 
 def sections(forced: NDArray[np.int64]) -> list[tuple[int, int]]:

@@ -80,5 +80,21 @@ def test_merge_keeps_the_count_and_the_forced_keys():
 def test_fill_gaps_splits_the_longest_gap_first():
     assert fk.fill_gaps([0, 2, 10], 4).tolist() == [0, 2, 6, 10]
     assert fk.fill_gaps([0, 4, 8], 4).tolist() == [0, 2, 4, 8]  # a tie: the earliest gap
-    with pytest.raises(ValueError):
+    with pytest.raises(SettingsError):
         fk.fill_gaps([0, 1, 2], 4)
+    assert fk.fill_gaps([0, 10], 3, min_spacing=5).tolist() == [0, 5, 10]
+    with pytest.raises(SettingsError, match="at least 6 frames apart"):
+        fk.fill_gaps([0, 10], 3, min_spacing=6)
+
+
+def test_least_spacing_by_merging():
+    def uniform(k):
+        return np.floor(np.arange(k) * 99 / (k - 1) + 0.5).astype(np.int64)
+
+    forced = fk.forced_rows([40, 47], 100)
+    assert fk.space_keys([0, 3, 10, 12, 38, 40, 47, 50, 99], forced, 5).tolist() == [0, 10, 40, 47, 99]
+    for k in range(5, 16):
+        keys = fk.merge_forced(uniform, k, forced, min_spacing=6)
+        assert len(keys) == k and set(forced) <= set(keys.tolist()) and np.diff(keys).min() >= 6
+    with pytest.raises(SettingsError):
+        fk.merge_forced(uniform, 30, forced, min_spacing=6)

@@ -75,7 +75,7 @@ def _f(v, fmt):
 
 def table(rows: list[dict], budget: float, drift: float) -> str:
     lines = [
-        f"| clip | frames | variant | keys | max cm | skate_cm | stance_drift_max_cm | skating ratio, original | "
+        "| clip | frames | variant | keys | max cm | skate_cm | stance_drift_max_cm | skating ratio, original | "
         "skating ratio, rebuild |",
         "|---|---:|---|---:|---:|---:|---:|---:|---:|",
     ]

@@ -96,11 +96,30 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", contacts: C
     )
 
 
-def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp") -> Callable[[NDArray[np.int64]], float]:
+def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp",
+                  budgets: NDArray[np.float64] | None = None) -> Callable[[NDArray[np.int64]], float]:
     """``keys -> error``: the ``measure`` (one of :data:`keyposes.metrics.MEASURES`) of the
-    clip rebuilt from ``keys``, for an error budget; cm for ``position_*``, channel units else."""
+    clip rebuilt from ``keys``, for an error budget; cm for ``position_*``, channel units else.
+
+    With ``budgets`` (per-frame and joint budgets in cm, shape (n_frames, n_joints), for
+    ``position_max_cm`` only), the error is ``E * max_tk e_tk / budgets_tk`` with ``E`` the
+    largest finite budget: within ``E`` exactly when every joint is within its budget on every
+    frame."""
     if measure not in metrics.MEASURES:
         raise SettingsError(f"unknown error measure {measure!r}; choose one of {', '.join(metrics.MEASURES)}")
+    if budgets is not None:
+        if measure != "position_max_cm":
+            raise SettingsError(f"per-frame budgets go with the worst joint error (position_max_cm), not {measure}")
+        B = np.asarray(budgets, dtype=np.float64)
+        E = float(np.max(B[np.isfinite(B)]))
+
+        def scaled(keys: NDArray[np.int64]) -> float:
+            d = metrics.position_distances(clip.positions, rebuilt_positions(clip, keys, mode=rebuild))
+            with np.errstate(invalid="ignore"):
+                r = np.where(np.isfinite(B), d / B, 0.0)
+            return float(E * np.nanmax(r))
+
+        return scaled
     if measure in metrics.POSITION_MEASURES:
 
         def error(keys: NDArray[np.int64]) -> float:

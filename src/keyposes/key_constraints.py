@@ -187,16 +187,22 @@ class Resolved:
     def n_forced(self) -> int:
         return int(self.forced.shape[0])
 
-    def budget_matrix(self, n_joints: int, max_error: float) -> NDArray[np.float64] | None:
-        """Per frame and joint budgets in cm, shape (n_frames, n_joints): ``max_error``
-        everywhere, lowered where a frame budget says so; None without frame budgets."""
+    def frame_matrix(self, n_joints: int) -> NDArray[np.float64] | None:
+        """The frame budgets in cm, shape (n_frames, n_joints), ``inf`` where none applies;
+        None without frame budgets."""
         if not self.frame_budgets:
             return None
         n = self.contacts.in_contact.shape[0]
-        B = np.full((n, n_joints), float(max_error))
+        B = np.full((n, n_joints), np.inf)
         for joints, a, b, cm in self.frame_budgets:
             B[a:b + 1, joints] = np.minimum(B[a:b + 1, joints], cm)
         return B
+
+    def budget_matrix(self, n_joints: int, max_error: float) -> NDArray[np.float64] | None:
+        """Per frame and joint budgets in cm, shape (n_frames, n_joints): ``max_error``
+        everywhere, lowered where a frame budget says so; None without frame budgets."""
+        F = self.frame_matrix(n_joints)
+        return None if F is None else np.minimum(F, float(max_error))
 
 
 def resolve(constraints: KeyConstraints, clip: Clip, *, frame_budgets: Sequence[FrameBudget] = (),

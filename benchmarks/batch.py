@@ -50,7 +50,7 @@ def main(argv=None) -> int:
 
     from keyposes import Budget, Settings
     from keyposes.batch import run_batch
-    from keyposes.batch_summary import read_ledger
+    from keyposes.batch.summary import read_ledger
 
     executors = (
         ("this process (reference)", {"in_process": True}),

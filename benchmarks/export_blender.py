@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     from keyposes.reconstruction import reconstruct
     from keyposes.rotations import quat_normalize
     from keyposes.selection import n_keys_for_rate
-    from keyposes.selection.optimal import optimal_path
+    from keyposes.selection.optimal.channels import optimal_path
 
     argv = sys.argv[1:] if argv is None else argv
     data = Path(argv[0]) if argv else DEFAULT

@@ -38,8 +38,8 @@ def main(argv=None) -> int:
     from keyposes.exporters._pose import key_poses
     from keyposes.features import make_clip
     from keyposes.selection import n_keys_for_rate
-    from keyposes.selection.budget import fewest_keys
-    from keyposes.selection.optimal import optimal_path
+    from keyposes.selection.fewest import fewest_keys
+    from keyposes.selection.optimal.channels import optimal_path
 
     argv = sys.argv[1:] if argv is None else argv
     data = Path(argv[0]) if argv else DEFAULT

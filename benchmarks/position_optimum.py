@@ -62,13 +62,14 @@ def uniform_run(clip, n=200):
     from keyposes.reconstruction import rebuilt_positions
     from keyposes.selection import uniform
 
-    keys = uniform.select(clip, n_keys=n)
+    keys = uniform.uniform_keys(clip.n_frames, n)
     return position_errors(clip.positions, rebuilt_positions(clip, keys))
 
 
 def memory_child(what):
     """In a fresh process: peak RSS growth of one call (numba caches loaded first)."""
-    from keyposes.selection import position_cost, position_optimal
+    from keyposes.selection.optimal import position_cost
+    from keyposes.selection.optimal import positions as position_optimal
 
     clip = load("cmu/13_29.bvh")
     small = position_cost.position_model(clip)
@@ -97,7 +98,8 @@ def main(argv=None) -> int:
         memory_child(args.memory_child)
         return 0
 
-    from keyposes.selection import position_cost, position_optimal
+    from keyposes.selection.optimal import position_cost
+    from keyposes.selection.optimal import positions as position_optimal
 
     clip = load("cmu/13_29.bvh")
     model = position_cost.position_model(clip)

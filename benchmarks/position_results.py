@@ -10,7 +10,7 @@ Writes ``benchmarks/results/position_results.json`` and the section between the 
 1. Keys needed at 1, 2 and 5 cm (every joint, every frame): for uniform, greedy and the
    channel-space optimum (``optimal``, "sse" on the Euler-filtered channels) the smallest count
    whose keys meet the budget, found by scanning counts upward (the error is not monotone in the
-   count); for the position optimum ``position_optimal.fewest_keys`` (exact).
+   count); for the position optimum ``optimal.positions.fewest_keys`` (exact).
 2. Joint p99 and max at 5 % keys. The position optimum there is the minimax optimum over key
    sets of *at most* that many keys (bisection on the budget of ``fewest_keys``, to 0.5 %),
    topped up to the count by splitting at the worst joint error.
@@ -69,7 +69,7 @@ def greedy_order(X, n_max):
 
 
 def first_within(model, keys_for, E, n_max):
-    from keyposes.selection.position_cost import keys_cost
+    from keyposes.selection.optimal.position_cost import keys_cost
 
     for k in range(2, n_max + 1):
         if keys_cost(model, keys_for(k), stop=E) <= E:
@@ -79,8 +79,9 @@ def first_within(model, keys_for, E, n_max):
 
 def minimax_at_most(model, n_keys, rel_tol=0.005):
     """Smallest budget (to rel_tol) whose fewest keys are at most n_keys, and those keys."""
-    from keyposes.selection import position_optimal, uniform
-    from keyposes.selection.position_cost import keys_cost
+    from keyposes.selection import uniform
+    from keyposes.selection.optimal import positions as position_optimal
+    from keyposes.selection.optimal.position_cost import keys_cost
 
     hi = keys_cost(model, uniform.uniform_keys(model.n_frames, n_keys))
     best = uniform.uniform_keys(model.n_frames, n_keys)
@@ -118,9 +119,17 @@ def errors_of(clip, keys):
 
 
 def run_clip(path, root, use_curves):
+    import keyposes as kp
     from keyposes.features import make_clip, unwrapped_channels
     from keyposes.io import read
-    from keyposes.selection import greedy, optimal, position_cost, position_optimal, quaternion, saliency, uniform
+    from keyposes.selection import uniform
+    from keyposes.selection.optimal import channels as optimal
+    from keyposes.selection.optimal import position_cost
+    from keyposes.selection.optimal import positions as position_optimal
+
+    def keys(name, c, n_keys):
+        emb = kp.embed(c.channels) if name == "curves" else None
+        return kp.select(kp.inputs_for(c, name, embedding=emb), name, kp.Budget(n_keys=n_keys))
 
     motion = read(path)
     clip = make_clip(motion)
@@ -146,9 +155,9 @@ def run_clip(path, root, use_curves):
         say(f"  {E:g} cm: uniform {u}, greedy {g}, channel-optimal {c}, position-optimal {p.n_keys}")
     k5 = max(2, int(round(0.05 * n)))
     keys5 = {
-        "uniform": uniform.select(clip, n_keys=k5),
-        "greedy": greedy.select(clip, n_keys=k5),
-        "channel_optimal": optimal.select(clip, n_keys=k5),
+        "uniform": keys("uniform", clip, k5),
+        "greedy": keys("greedy", clip, k5),
+        "channel_optimal": keys("optimal", clip, k5),
         "position_optimal": top_up(clip, minimax_at_most(model, k5), k5),
     }
     rec["n_keys_5pct"] = k5
@@ -157,16 +166,14 @@ def run_clip(path, root, use_curves):
     raw = dataclasses.replace(clip, channels=unwrapped_channels(motion.frames(clip.start, clip.start + n),
                                                                 euler_filter_angles=False))
     sel = {
-        "uniform": lambda c: uniform.select(c, n_keys=k4),
-        "greedy": lambda c: greedy.select(c, n_keys=k4),
-        "channel_optimal": lambda c: optimal.select(c, n_keys=k4),
-        "quaternion": lambda c: quaternion.select(c, n_keys=k4),
-        "saliency": lambda c: saliency.select(c, n_keys=k4),
+        "uniform": lambda c: keys("uniform", c, k4),
+        "greedy": lambda c: keys("greedy", c, k4),
+        "channel_optimal": lambda c: keys("optimal", c, k4),
+        "quaternion": lambda c: keys("quaternion", c, k4),
+        "saliency": lambda c: keys("saliency", c, k4),
     }
     if use_curves:
-        from keyposes.selection import curves
-
-        sel["curves"] = lambda c: curves.select(c, n_keys=k4)
+        sel["curves"] = lambda c: keys("curves", c, k4)
     rec["n_keys_4pct"] = k4
     for m, f in sel.items():
         e = errors_of(clip, f(clip))
@@ -174,7 +181,7 @@ def run_clip(path, root, use_curves):
         if m in ("greedy", "channel_optimal", "curves"):  # the methods that read the channels
             entry["unfiltered"] = errors_of(raw, f(raw))
         rec["at_4pct"][m] = entry
-    k = uniform.select(clip, n_keys=k4)
+    k = keys("uniform", clip, k4)
     rec["uniform_unfiltered_max_abs"] = errors_of(raw, k)["channel_max_abs"]
     rec["seconds"] = time.perf_counter() - t0
     return rec

@@ -67,7 +67,7 @@ def memory_child(npy, max_keys):
     The channels come from a .npy file so that reading the BVH does not set the peak. No
     warm-up call: loading numba's cache counts in the growth, which makes it an upper bound.
     """
-    from keyposes.selection import optimal
+    from keyposes.selection.optimal import channels as optimal
 
     X = np.load(npy)
     before = _peak_rss_mib()
@@ -88,7 +88,12 @@ def _peak_rss_mib():
 
 
 def main(path=DEFAULT):
-    from keyposes.selection import SELECTORS, optimal
+    import keyposes as kp
+    from keyposes.selection.optimal import channels as optimal
+    from keyposes.selection.optimal.reference import objective_value
+
+    def keys(name, clip, n_keys):
+        return kp.select(kp.inputs_for(clip, name), name, kp.Budget(n_keys=n_keys))
 
     clip = load(path)
     X = clip.channels
@@ -100,15 +105,15 @@ def main(path=DEFAULT):
     compile_times = {}
     for name in ("uniform", "saliency", "quaternion", "greedy"):
         t = time.perf_counter()
-        SELECTORS[name](clip, n_keys=k4)
+        keys(name, clip, k4)
         compile_times[name] = time.perf_counter() - t
     t = time.perf_counter()
     optimal.optimal_path(X[:300], max_keys=30)
     compile_times["optimal"] = time.perf_counter() - t
 
     for name in ("uniform", "saliency", "quaternion", "greedy", "optimal"):
-        sec, keys = best_time(partial(SELECTORS[name], clip, n_keys=k4))
-        sse = optimal.objective_value(X, keys)
+        sec, picked = best_time(partial(keys, name, clip, k4))
+        sse = objective_value(X, picked)
         rows.append((f"{name}, {k4} keys (4%)", sec, f"SSE {sse:.4g}"))
 
     sec, path_all = best_time(lambda: optimal.optimal_path(X, max_keys=k10))
@@ -119,8 +124,10 @@ def main(path=DEFAULT):
     rows.append(("  same without the cost table (bound path)", sec_nt, f"same optimum: {same}"))
 
     # the plain O(K N^2) programme on the same table, a few layers timed and extrapolated
-    Xc, P, Q, S = optimal._prefix_sums(X)
-    table_sec, table = best_time(partial(optimal._sse_table, Xc, P, Q, S, 0), repeats=1)
+    from keyposes.selection.optimal import _channel_kernels
+
+    sums = _channel_kernels._prefix_sums(X)
+    table_sec, table = best_time(partial(_channel_kernels._sse_table, sums, 0), repeats=1)
     _naive_layers(table[:50, :50], 3)
     n_timed = 20
     naive_sec, _ = best_time(partial(_naive_layers, table, n_timed), repeats=1)

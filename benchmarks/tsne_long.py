@@ -2,7 +2,7 @@
 
 For every CMU clip in ``../shared/data/cmu``: the paper's method (characteristic curves of
 the paper's t-SNE, its own key count) with the full run, with every k-th frame embedded and
-the rest placed (:func:`keyposes.embedding_long.embed_subsampled`, k = 2, 4), and with a
+the rest placed (:func:`keyposes.embedding.subsample.embed_subsampled`, k = 2, 4), and with a
 faster schedule (500 iterations instead of 1000, the exaggeration and momentum switches
 kept). Reported: the time, the key count, how many of the full run's keys have a key of the
 variant within +-6 and +-12 frames (the full run with another seed shows how much the method
@@ -44,12 +44,12 @@ def main(argv=None) -> int:
                     help="comma-separated subset of the variants (the first is the reference)")
     args = ap.parse_args(argv)
 
-    from keyposes.embedding_long import embed_subsampled
+    from keyposes.embedding.progress import TsneProgress
+    from keyposes.embedding.subsample import embed_subsampled
     from keyposes.features import make_clip
     from keyposes.io import read
     from keyposes.pipeline import evaluate
     from keyposes.selection.curves import select_from_embedding
-    from keyposes.tsne_progress import TsneProgress
 
     clips = args.clips or sorted(DATA.glob("*.bvh"))
     # "seed 1" is the full run with another seed: how far the method moves by itself, the

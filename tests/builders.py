@@ -19,6 +19,14 @@ def reference_rebuild(X, keys) -> np.ndarray:
     return np.column_stack([np.interp(t, keys, X[keys, c]) for c in range(X.shape[1])])
 
 
+def keys_by(method: str, clip, n_keys: int, *, features: str = "channels", **options) -> np.ndarray:
+    """``n_keys`` keys of ``clip`` by ``method`` through the one door (``kp.select``), as every
+    caller outside the package picks them."""
+    import keyposes as kp
+
+    return kp.select(kp.inputs_for(clip, method, features=features), method, kp.Budget(n_keys=n_keys), **options)
+
+
 def synthetic_clip(n_frames=80, n_joints=5, seed=0):
     """A smooth random motion: rotation vectors and root path from filtered noise."""
     rng = np.random.default_rng(seed)
@@ -242,3 +250,43 @@ Frame Time: 0.0333333
 1 2 3 4 5 6 7 8 9
 1.5 2.5 3.5 4.5 5.5 6.5 7.5 8.5 9.5
 """
+
+#: The smallest ASF/AMC pair the readers' tests mutate and break (its line numbers are pinned
+#: by tests/properties/test_readers_hostile.py).
+TINY_ASF = """:version 1.10
+:name T
+:units
+  mass 1.0
+  length 0.45
+  angle deg
+:root
+   order TX TY TZ RX RY RZ
+   axis XYZ
+   position 0 0 0
+   orientation 0 0 0
+:bonedata
+  begin
+     id 1
+     name a
+     direction 1 0 0
+     length 2
+     axis 0 0 90 XYZ
+    dof rx ry rz
+  end
+:hierarchy
+  begin
+    root a
+  end
+"""
+# TINY_ASF: line 3 ":units", 5 "length 0.45", 16 "direction", 17 "length 2", 23 "root a".
+
+TINY_AMC = """:FULLY-SPECIFIED
+:DEGREES
+1
+root 1 2 3 0 0 0
+a 90 0 0
+2
+root 1 2 3 0 0 90
+a 0 10 20
+"""
+# TINY_AMC: line 3 frame 1, 4 root, 5 a, 6 frame 2, 7 root, 8 a.

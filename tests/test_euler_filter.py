@@ -10,7 +10,9 @@ from keyposes.io import read
 from keyposes.metrics import channel_errors
 from keyposes.reconstruction import interpolate, rebuilt_positions
 from keyposes.rotations import euler_alternative, euler_filter, euler_to_quat, make_continuous
-from keyposes.selection import greedy, optimal, uniform
+from keyposes.selection import greedy
+
+from builders import keys_by
 
 ORDERS = ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
 
@@ -73,10 +75,10 @@ def test_channel_selectors_do_not_see_injected_flips(sample_bvh):
     np.testing.assert_allclose(b.channels, a.channels, atol=1e-9)
     n = 14
     for select in (
-        lambda c: greedy.select(c, n_keys=n),
-        lambda c: optimal.select(c, n_keys=n),
-        lambda c: optimal.select(c, n_keys=n, objective="max", norm="linf"),
-        lambda c: uniform.select(c, n_keys=n),
+        lambda c: keys_by("greedy", c, n),
+        lambda c: keys_by("optimal", c, n),
+        lambda c: keys_by("optimal", c, n, objective="max", norm="linf"),
+        lambda c: keys_by("uniform", c, n),
     ):
         ka, kb = select(a), select(b)
         np.testing.assert_array_equal(ka, kb)
@@ -87,7 +89,7 @@ def test_channel_selectors_do_not_see_injected_flips(sample_bvh):
                                    atol=1e-6)
     # without the filter the same flips do fool the channel-space selectors
     raw = unwrapped_channels(flipped.frames(1, flipped.n_frames), euler_filter_angles=False)
-    assert not np.array_equal(greedy.greedy_keys(raw, n), greedy.select(a, n_keys=n))
+    assert not np.array_equal(greedy.greedy_keys(raw, n), keys_by("greedy", a, n))
 
 
 def test_filter_leaves_every_frame_rotation_unchanged_on_real_data(sample_bvh):

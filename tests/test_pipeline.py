@@ -6,7 +6,7 @@ import pytest
 from keyposes import Budget, Settings, SettingsError, compare, extract
 from keyposes.evaluation import evaluate
 from keyposes.reconstruction import interpolate
-from keyposes.selection.optimal import optimal_path
+from keyposes.selection.optimal.channels import optimal_path
 
 from builders import reference_rebuild
 

@@ -11,11 +11,11 @@ import pytest
 
 from keyposes import kinematics, metrics, reconstruction, rotations
 from keyposes.embedding import embed
-from keyposes.embedding_long import embed_subsampled, stride_for, subsample_rows
+from keyposes.embedding.progress import TsneProgress, expected_seconds
+from keyposes.embedding.subsample import embed_subsampled, stride_for, subsample_rows
 from keyposes.features import make_clip, unwrapped_channels
 from keyposes.io import read
 from keyposes.selection.uniform import uniform_keys
-from keyposes.tsne_progress import TsneProgress, expected_seconds
 
 FAST_TSNE = {"max_iter": 250, "early_exaggeration_iter": 50, "momentum_switch_iter": 100}
 

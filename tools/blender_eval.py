@@ -1,6 +1,6 @@
 """Import keyposes' exports into Blender (``bpy``, headless) and read back what Blender plays.
 
-Used by ``tests/test_export_blender.py``, ``tests/test_blender_addon.py``,
+Used by ``tests/blender/test_export_blender.py``, ``tests/blender/test_blender_addon.py``,
 ``benchmarks/export_blender.py`` and ``tools/render_blender_keys.py``; runs only where ``bpy`` is
 installed (the Blender venv of ``.ci/run``).
 

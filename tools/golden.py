@@ -1,7 +1,7 @@
 """Regenerate the golden CLI records in ``tests/data/golden/`` (the redesign's safety net).
 
 Each case is one ``keyposes ... --json`` command; its JSON output (run times left out) is
-stored beside the command that made it, and ``tests/test_golden.py`` runs the command again
+stored beside the command that made it, and ``tests/golden/test_golden.py`` runs the command again
 and checks that every key, count and error is the same. Paths are relative to the checkout,
 so the records hold the same ``source`` on every machine; cases reading ``../shared/data``
 are skipped here and in the test where it is absent.

@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     from keyposes.exporters import export
     from keyposes.features import make_clip
     from keyposes.selection import n_keys_for_rate
-    from keyposes.selection.optimal import optimal_path
+    from keyposes.selection.optimal.channels import optimal_path
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("clip", nargs="?", default=str(REPO / "src" / "keyposes" / "data" / "02_01_walk.bvh"))

@@ -6,7 +6,7 @@ an extension (Blender's extension platform wants one build per OS and CPU); call
 installed ``keyposes`` CLI would work only where the user has installed one, and would have to
 round-trip the action through a BVH file. The selectors the add-on offers need only NumPy,
 which Blender ships, so they are re-implemented here, following the library's definitions to
-the letter (``tests/test_blender_addon.py`` checks that the keys are the library's):
+the letter (``tests/blender/test_blender_addon.py`` checks that the keys are the library's):
 
 * ``uniform``: ``keyposes.selection.uniform.uniform_keys``.
 * ``greedy``: ``keyposes.selection.greedy.greedy_keys`` (top-down split at the worst frame).

@@ -13,9 +13,6 @@ Importing it pulls in no plotting, Dask or t-SNE code (matplotlib, openTSNE, sci
 and ezc3d are imported when first used).
 """
 
-from importlib.metadata import PackageNotFoundError
-from importlib.metadata import version as _version
-
 from keyposes.clip import FEATURES, Clip
 from keyposes.comparison import Comparison, compare
 from keyposes.embedding import EMBEDDINGS, embed
@@ -32,11 +29,9 @@ from keyposes.result import Errors, Extraction, Result
 from keyposes.sample import sample_path
 from keyposes.selection import SELECTORS, Budget, Inputs, Selector, inputs_for, select
 from keyposes.settings import Settings
+from keyposes.versions import version
 
-try:  # the version is written once, in pyproject.toml
-    __version__ = _version("keyposes")
-except PackageNotFoundError:  # a source tree that was never installed
-    __version__ = "0+unknown"
+__version__ = version()  # written once, in pyproject.toml
 
 __all__ = [
     "EMBEDDINGS",

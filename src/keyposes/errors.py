@@ -11,7 +11,7 @@
 
 from __future__ import annotations
 
-__all__ = ["FormatError", "MissingExtraError", "OutputError", "SettingsError"]
+__all__ = ["CapNotCertifiedWarning", "FormatError", "MissingExtraError", "OutputError", "SettingsError"]
 
 
 class FormatError(ValueError):
@@ -104,3 +104,14 @@ class MissingExtraError(ImportError):
     def __init__(self, message: str, *, extra: str):
         self.extra = extra
         super().__init__(f"{message}: pip install 'keyposes[{extra}]'")
+
+
+class CapNotCertifiedWarning(UserWarning):
+    """A ``max_segment`` run whose keys are the optimum over capped segments only: no proof
+    that a longer segment could not do better (the CLI prints it as one line on stderr).
+
+    Examples
+    --------
+    >>> issubclass(CapNotCertifiedWarning, UserWarning)
+    True
+    """

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from keyposes.clip import Clip
-from keyposes.embedding import embed
+from keyposes.embedding import embed, embedding
 from keyposes.errors import SettingsError
 from keyposes.evaluation import error_of_keys, evaluate
 from keyposes.features import make_clip
@@ -55,7 +55,7 @@ class Embeddings:
         if key not in self._cache:
             t0 = time.perf_counter()
             options = dict(settings.embedding_options)
-            if settings.embedding == "tsne" and self.progress is not None:
+            if embedding(settings.embedding).reports_progress and self.progress is not None:
                 options["progress"] = self.progress  # the others report only (1, 1)
             Y = embed(self.clip.feature_matrix(settings.features), settings.embedding,
                       random_state=settings.random_state, **options)

@@ -290,7 +290,7 @@ def joint_budgets(clip: Clip, settings: Settings) -> dict[str, Any] | None:
     cm_budget = b.max_error is not None and b.measure == "position_max_cm"
     if clip.skeleton is None or not (cm_budget or parts or str(opts.get("objective", "")).startswith("position")):
         return None
-    from keyposes.selection.joint_groups import budget_weights
+    from keyposes.selection.optimal.joint_groups import budget_weights
 
     default = b.max_error if cm_budget and b.max_error is not None else 1.0
     record = budget_weights(clip.skeleton, default, **parts).record(clip.joint_names)

@@ -15,11 +15,12 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from keyposes.budget import Budget
 from keyposes.clip import FEATURES
 from keyposes.embedding import EMBEDDINGS, embedding_params
 from keyposes.errors import SettingsError
 from keyposes.reconstruction import MODES
-from keyposes.selection import SELECTORS, Budget, check_options, selector
+from keyposes.selection import check_options, selector
 
 __all__ = ["REBUILDS", "Budget", "Options", "Settings", "check_frames", "frame_range"]
 
@@ -197,7 +198,7 @@ class Settings:
     @property
     def embeds(self) -> bool:
         """Whether the method works on an embedding of the frames."""
-        return "embedding" in SELECTORS[self.method].needs
+        return "embedding" in selector(self.method).needs
 
     def embedding_params(self) -> dict[str, Any]:
         """Every setting of the embedding (defaults filled in), JSON-ready."""

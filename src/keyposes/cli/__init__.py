@@ -14,9 +14,9 @@ import os
 import sys
 from collections.abc import Sequence
 
-from keyposes import __version__
 from keyposes.cli import batch, compare, convert, export, extract, info, plot, report
 from keyposes.errors import FormatError, MissingExtraError, OutputError, SettingsError
+from keyposes.versions import version
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_USAGE", "build_parser", "main"]
 
@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Key frames from motion capture: the t-SNE characteristic curves of the paper, "
                     "the methods it compares with, and an optimal selector.",
     )
-    parser.add_argument("--version", action="version", version=f"keyposes {__version__}")
+    parser.add_argument("--version", action="version", version=f"keyposes {version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     for command in COMMANDS:
         command.add(sub)

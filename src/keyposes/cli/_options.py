@@ -9,25 +9,23 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from keyposes.budget import Budget
 from keyposes.clip import FEATURES
 from keyposes.comparison import DEFAULT_METHODS, method_names
-from keyposes.embedding import EMBEDDINGS, TSNE_DEFAULTS
+from keyposes.embedding import EMBEDDINGS, TSNE_DEFAULTS, embedding
+from keyposes.embedding.progress import TsneProgress
 from keyposes.errors import SettingsError
 from keyposes.features import frames_used
 from keyposes.io import read_all
 from keyposes.metrics import MEASURES
 from keyposes.motion import Motion
-from keyposes.outputs import is_output
-from keyposes.selection import SELECTORS, Budget
+from keyposes.selection import SELECTORS
 from keyposes.selection.curves import KINDS
 from keyposes.settings import REBUILDS, Settings, check_frames, frame_range
-from keyposes.tsne_progress import TsneProgress
 from keyposes.units import UNITS
 
 FILE_HELP = ("a BVH file, an .amc file (with its .asf beside it) or a C3D file; a folder stands for every such "
              "file under it (keyposes' own .rebuilt.bvh outputs left out)")
-#: What a folder given to a command expands to (``.asf`` skeletons are found beside their ``.amc``).
-CLIP_SUFFIXES = (".bvh", ".c3d", ".amc")
 EMBEDDING_OPTIONS = (
     "perplexity", "learning_rate", "early_exaggeration", "early_exaggeration_iter", "max_iter", "n_jobs",
     "stride", "max_frames",
@@ -62,21 +60,23 @@ def reading(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def expand_inputs(paths: Sequence[str | Path]) -> list[Path]:
-    """``paths`` with every folder replaced by the clips under it (recursively, sorted, the
-    suffixes of :data:`CLIP_SUFFIXES`), keyposes' own outputs (``*.rebuilt.bvh``) left out.
+    """``paths`` with every folder replaced by the clips under it, by the one rule of the whole
+    program (:func:`keyposes.batch.files.find_inputs`: recursively, sorted, the suffixes of
+    ``MOTION_SUFFIXES``, keyposes' own outputs such as ``*.rebuilt.bvh`` left out).
 
     A file given by name is kept as it is (so a wrong one still gets its one-line error);
     a folder with no clip is a ``SettingsError``.
     """
+    from keyposes.batch.files import MOTION_SUFFIXES, find_inputs
+
     out: list[Path] = []
     for p in map(Path, paths):
         if not p.is_dir():
             out.append(p)
             continue
-        found = sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in CLIP_SUFFIXES
-                       and not is_output(f))
+        found = find_inputs([p]).files
         if not found:
-            raise SettingsError(f"{p}: a folder with no motion files ({', '.join(CLIP_SUFFIXES)}) under it")
+            raise SettingsError(f"{p}: a folder with no motion files ({', '.join(MOTION_SUFFIXES)}) under it")
         out.extend(found)
     return out
 
@@ -175,7 +175,7 @@ def compare_settings(args: argparse.Namespace) -> dict[str, Any]:
     """The arguments of :func:`keyposes.compare` (checked before any file is read)."""
     methods = check_list(args.methods, tuple(SELECTORS), "--methods")
     embeds = any("embedding" in SELECTORS[m].needs for m in methods)
-    embeddings = check_list(args.embeddings, EMBEDDINGS, "--embeddings") if embeds else []
+    embeddings = check_list(args.embeddings, tuple(EMBEDDINGS), "--embeddings") if embeds else []
     base = settings(args, method="curves", embedding=embeddings[0] if embeddings else "tsne")
     b = base.budget
     if args.keys_from is not None:
@@ -200,13 +200,11 @@ def progress(args: argparse.Namespace, motion: Motion) -> TsneProgress | None:
         n_frames: int | None = hi - lo
     except ValueError:  # refused, in its own words, by the extraction itself
         n_frames = None
-    if n_frames is not None and getattr(args, "embedding", "tsne") == "tsne" and (
-            getattr(args, "stride", None) or getattr(args, "max_frames", None)):
+    if n_frames is not None and embedding(getattr(args, "embedding", "tsne")).subsamples:
         # the estimate and bar are about the frames t-SNE embeds, not the frames used
-        from keyposes.embedding import tsne_stride
-        from keyposes.embedding_long import subsample_rows
+        from keyposes.embedding.subsample import frames_embedded
 
-        n_frames = len(subsample_rows(n_frames, tsne_stride(n_frames, args.stride or 1, args.max_frames)))
+        n_frames = frames_embedded(n_frames, embedding_options(args))
     return TsneProgress(Path(motion.source or "clip").name, n_frames=n_frames,
                         enabled=True if getattr(args, "progress", False) else None)
 

@@ -15,11 +15,14 @@ import signal
 import sys
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from keyposes.cli import _options as o
 from keyposes.errors import SettingsError
 from keyposes.settings import Settings
+
+if TYPE_CHECKING:
+    from keyposes.batch.records import Record
 
 #: The options that make a run's settings and reading options, with their real defaults
 #: (argparse is told to leave them out when not given, so a given one can override --config).
@@ -119,6 +122,7 @@ def settings_and_reading(args: argparse.Namespace) -> tuple[Settings, dict[str, 
 
 def run(args: argparse.Namespace) -> int:
     from keyposes.batch import find_inputs, run_batch
+    from keyposes.batch.summary import summary_lines
 
     settings, reading = settings_and_reading(args)
     if args.jobs < 1:
@@ -142,8 +146,8 @@ def run(args: argparse.Namespace) -> int:
         bar = tqdm(total=n_tasks, file=sys.stderr, disable=not show, unit="clip", desc="batch", dynamic_ncols=True)
         bar.set_postfix(tally)
 
-    def record(rec: dict[str, Any]) -> None:
-        status = rec["status"]
+    def record(rec: Record) -> None:
+        status = rec.status
         key = {"ok": "done", "failed": "failed"}.get(status, "skipped")
         tally[key] += 1
         if bar is not None:
@@ -165,19 +169,8 @@ def run(args: argparse.Namespace) -> int:
 
         print(dumps(s))
     else:
-        pm = s["position_max_cm_percentiles"]
-        worst = s["worst"]
-        print(f"{s['status']}: {s['n_done']} of {s['n_clips']} clips done ({s['n_resumed']} resumed), "
-              f"{s['n_failed']} failed, {s['n_not_started']} not started, {s['n_skipped']} paths skipped; "
-              f"{s['n_keys']} keys of {s['n_frames']} frames"
-              + (f"; worst joint error per clip: median {pm['50']:.3g} cm, max {pm['100']:.3g} cm "
-                 f"({worst['source']} frame {worst['position_max_frame']}, {worst['position_max_joint']})"
-                 if worst else ""))
-        for f in s["failed"]:
-            print(f"failed ({f['exit_kind']}): {f['source']}: {f['error']}")
-        for k in s["skipped"]:
-            if not k["reason"].startswith("resumed"):
-                print(f"skipped: {k['source']}: {k['reason']}")
+        for line in summary_lines(s):
+            print(line)
         print(f"wrote {out_dir / 'summary.json'}, summary.csv, records.jsonl and manifest.json")
     if run_.interrupted:
         o.say("keyposes: interrupted; the folder is consistent: rerun with --resume to finish")

@@ -8,13 +8,12 @@ from pathlib import Path
 
 from keyposes.cli import _options as o
 from keyposes.cli import export as export_command
-from keyposes.errors import SettingsError
+from keyposes.errors import CapNotCertifiedWarning, SettingsError
 from keyposes.motion import Motion
 from keyposes.outputs import dumps, extraction_outputs, keys_line, summary_line, write_extraction
 from keyposes.pipeline import HINT_METHODS, extract, keys_by_other_methods
 from keyposes.result import Extraction
 from keyposes.sample import sample_path
-from keyposes.selection.optimal import CapNotCertifiedWarning
 
 
 def add(sub: argparse._SubParsersAction) -> None:

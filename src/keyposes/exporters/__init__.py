@@ -50,7 +50,7 @@ def _require(module: str, package: str, path: Path) -> None:
 
 
 def _meta(motion: Motion, keys: np.ndarray, interpolation: str) -> dict:
-    from keyposes import __version__
+    from keyposes.versions import version
 
     return {
         "name": Path(motion.source).stem if motion.source else "keys",
@@ -65,7 +65,7 @@ def _meta(motion: Motion, keys: np.ndarray, interpolation: str) -> dict:
         "cm_per_unit": float(motion.cm_per_unit),
         "written_in": "metres",
         "interpolation": interpolation,
-        "keyposes_version": __version__,
+        "keyposes_version": version(),
     }
 
 

@@ -8,23 +8,28 @@ of the inputs, the first and last row included.
 
 Adding a selector: one module in this package with a ``SELECTOR = Selector(...)`` entry, and
 one line in :data:`SELECTORS`. The registry is a plain dict: importing this package
-registers nothing anywhere else, and nothing finds a selector by its module.
+registers nothing anywhere else, and nothing finds a selector by its module. A selector
+registered at run time (a plugin) reaches a batch worker through :func:`using`, which answers
+for it in that task only and leaves the registry of the worker as it was.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from contextvars import ContextVar
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from keyposes.budget import Budget, check_n_keys, n_keys_for_rate
 from keyposes.clip import Clip
 from keyposes.errors import SettingsError
 from keyposes.selection import curves, greedy, optimal, quaternion, saliency, uniform
-from keyposes.selection._common import check_n_keys
 from keyposes.selection._protocol import INPUTS, Inputs, Selector
-from keyposes.selection.budget import Budget, fewest_keys, n_keys_for_rate
+from keyposes.selection.fewest import fewest_keys
 
 __all__ = [
     "INPUTS",
@@ -38,6 +43,8 @@ __all__ = [
     "method_key",
     "n_keys_for_rate",
     "select",
+    "selector",
+    "using",
 ]
 
 #: The selectors, by name; the order is the order of comparisons and figures.
@@ -51,8 +58,38 @@ SELECTORS: dict[str, Selector] = {
 }
 
 
+#: Entries that answer for their names before :data:`SELECTORS`, in this context only (:func:`using`).
+_USING: ContextVar[Mapping[str, Selector]] = ContextVar("keyposes_selectors_using", default=MappingProxyType({}))
+
+
+@contextmanager
+def using(entries: Mapping[str, Selector]) -> Iterator[None]:
+    """While the block runs, ``entries`` answer for their names (before :data:`SELECTORS`), in
+    this thread or task only; the registry itself is never changed.
+
+    A batch worker runs a selector its parent registered at run time this way.
+
+    Examples
+    --------
+    >>> toy = Selector(lambda x, n, /: uniform.uniform_keys(x.n_frames, n))
+    >>> with using({"toy": toy}):
+    ...     selector("toy") is toy
+    True
+    >>> "toy" in SELECTORS
+    False
+    """
+    token = _USING.set(MappingProxyType({**_USING.get(), **entries}))
+    try:
+        yield
+    finally:
+        _USING.reset(token)
+
+
 def selector(method: str) -> Selector:
     """The registry entry of ``method``, or a ``SettingsError`` listing the choices."""
+    entry = _USING.get().get(method)
+    if entry is not None:
+        return entry
     try:
         return SELECTORS[method]
     except KeyError:

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from keyposes.budget import check_n_keys
 from keyposes.errors import SettingsError
-from keyposes.selection._common import check_n_keys, fill_longest_gaps
+from keyposes.selection._common import fill_longest_gaps
 from keyposes.selection._protocol import Inputs, Selector
 
 __all__ = [

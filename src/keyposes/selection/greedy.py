@@ -11,10 +11,10 @@ import heapq
 
 import numpy as np
 
-from keyposes.selection._common import check_n_keys
+from keyposes.budget import check_n_keys
 from keyposes.selection._protocol import Inputs, Selector
 
-__all__ = ["SELECTOR", "greedy_keys", "select"]
+__all__ = ["SELECTOR", "greedy_keys"]
 
 
 def _worst(X, i, j):
@@ -58,26 +58,6 @@ def greedy_keys(X, n_keys: int) -> np.ndarray:
         push(i, t)
         push(t, j)
     return np.sort(np.array(keys, dtype=np.int64))
-
-
-def select(clip, *, n_keys: int, features: str = "channels") -> np.ndarray:
-    """Keys by top-down splitting at the worst frame.
-
-    Parameters
-    ----------
-    clip : keyposes.clip.Clip
-    n_keys : int
-        ``2 <= n_keys <= clip.n_frames``.
-    features : str
-        Which ``clip.feature_matrix`` to rebuild; a frame's error is the sum over its
-        features of the squared error of the linear rebuild (degrees^2 and file units^2 for
-        the channels).
-
-    Returns
-    -------
-    keys : ndarray of shape (n_keys,), int64
-    """
-    return greedy_keys(clip.feature_matrix(features), n_keys)
 
 
 def _select(x: Inputs, n_keys: int, /) -> np.ndarray:

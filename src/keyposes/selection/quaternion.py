@@ -4,56 +4,19 @@ The distance of two poses is ``D(a, b) = sum_j w_j 2 arccos |<q_j(a), q_j(b)>|``
 over the joints' local rotations, plus optionally ``translation_weight * |p(a) - p(b)|`` for
 the root position (cm). Walking forward from frame 0, frame ``t`` becomes a key as soon as
 ``D(t, last key) > delta``; the last frame is always a key. A count is met by bisecting
-``delta``; see :func:`select` for what happens where the count jumps past it.
+``delta``; see :func:`quaternion_keys` for what happens where the count jumps past it. The
+numba kernels are in :mod:`keyposes.selection._quaternion_kernels`, imported on first use.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from keyposes._jit import njit
+from keyposes.budget import check_n_keys
 from keyposes.errors import SettingsError
-from keyposes.selection._common import check_n_keys
 from keyposes.selection._protocol import Inputs, Selector
 
-__all__ = ["SELECTOR", "frame_distance", "joint_weights", "quaternion_keys", "select", "threshold_keys"]
-
-
-@njit
-def _distance(q, p, w, tw, a, b):
-    d = 0.0
-    for j in range(q.shape[1]):
-        dot = abs(q[a, j, 0] * q[b, j, 0] + q[a, j, 1] * q[b, j, 1]
-                  + q[a, j, 2] * q[b, j, 2] + q[a, j, 3] * q[b, j, 3])
-        d += w[j] * 2.0 * np.arccos(min(dot, 1.0))
-    if tw != 0.0:
-        dx = p[a, 0] - p[b, 0]
-        dy = p[a, 1] - p[b, 1]
-        dz = p[a, 2] - p[b, 2]
-        d += tw * np.sqrt(dx * dx + dy * dy + dz * dz)
-    return d
-
-
-@njit
-def _walk(q, p, w, tw, delta):
-    """Keys of the forward walk for one threshold, and D(key, previous key) for each."""
-    n = q.shape[0]
-    keys = np.empty(n, dtype=np.int64)
-    jump = np.empty(n)
-    keys[0] = 0
-    jump[0] = np.inf
-    m = 1
-    last = 0
-    for t in range(1, n - 1):
-        d = _distance(q, p, w, tw, t, last)
-        if d > delta:
-            keys[m] = t
-            jump[m] = d
-            m += 1
-            last = t
-    keys[m] = n - 1
-    jump[m] = np.inf
-    return keys[: m + 1], jump[: m + 1]
+__all__ = ["SELECTOR", "frame_distance", "joint_weights", "quaternion_keys", "threshold_keys"]
 
 
 def _unit(q):
@@ -98,6 +61,8 @@ def _weights(weights, n_joints, parents, falloff):
 def frame_distance(clip, a: int, b: int, *, weights=None, parents=None, falloff: float = 0.5,
                    translation_weight: float = 0.0) -> float:
     """``D(a, b)`` of two frames of ``clip`` (radians, plus ``translation_weight`` per cm)."""
+    from keyposes.selection._quaternion_kernels import _distance
+
     q = _quaternions(clip)
     w = _weights(weights, q.shape[1], _parents(clip, parents), falloff)
     return float(_distance(q, np.ascontiguousarray(clip.positions[:, 0, :], dtype=np.float64), w,
@@ -121,14 +86,16 @@ def _quaternions(clip):
 def threshold_keys(clip, delta: float, *, weights=None, parents=None, falloff: float = 0.5,
                    translation_weight: float = 0.0) -> np.ndarray:
     """The keys of the forward walk with threshold ``delta`` (the original algorithm)."""
+    from keyposes.selection._quaternion_kernels import _walk
+
     q = _quaternions(clip)
     w = _weights(weights, q.shape[1], _parents(clip, parents), falloff)
     p = np.ascontiguousarray(clip.positions[:, 0, :], dtype=np.float64)
     return _walk(q, p, w, float(translation_weight), float(delta))[0]
 
 
-def select(clip, *, n_keys: int, weights=None, parents=None, falloff: float = 0.5,
-           translation_weight: float = 0.0, n_iter: int = 64) -> np.ndarray:
+def quaternion_keys(q, root, n_keys: int, *, parents=None, weights=None, falloff: float = 0.5,
+                    translation_weight: float = 0.0, n_iter: int = 64) -> np.ndarray:
     """Exactly ``n_keys`` keys by the quaternion-distance walk.
 
     ``delta`` is bisected between 0 and an upper bound of every distance (where the walk
@@ -140,15 +107,17 @@ def select(clip, *, n_keys: int, weights=None, parents=None, falloff: float = 0.
 
     Parameters
     ----------
-    clip : keyposes.clip.Clip
-        Needs ``quaternions`` (local joint rotations); marker data raises ``ValueError``.
+    q : array_like of shape (n_frames, n_joints, 4)
+        Unit local joint rotations (w, x, y, z), e.g. ``clip.quaternions`` (marker data has none).
+    root : array_like of shape (n_frames, 3)
+        The root joint's path, cm (``clip.positions[:, 0, :]``).
     n_keys : int
         ``2 <= n_keys <= clip.n_frames``.
     weights : None, "hierarchy" or array_like of shape (n_joints,)
         Per-joint weights ``w_j``: 1 for every joint by default (the source gives no table);
-        ``"hierarchy"`` is ``falloff ** depth`` (``parents`` default to the clip's skeleton's).
+        ``"hierarchy"`` is ``falloff ** depth`` (the registry entry passes the skeleton's ``parents``).
     parents : array_like of shape (n_joints,), optional
-        The skeleton's parent array (default: ``clip.skeleton.parents``).
+        The skeleton's parent array, for ``"hierarchy"``.
     falloff : float
         Weight ratio from a joint to its children for ``"hierarchy"``.
     translation_weight : float
@@ -161,14 +130,8 @@ def select(clip, *, n_keys: int, weights=None, parents=None, falloff: float = 0.
     -------
     keys : ndarray of shape (n_keys,), int64
     """
-    return quaternion_keys(_quaternions(clip), clip.positions[:, 0, :], n_keys, parents=_parents(clip, parents),
-                           weights=weights, falloff=falloff, translation_weight=translation_weight, n_iter=n_iter)
+    from keyposes.selection._quaternion_kernels import _walk
 
-
-def quaternion_keys(q, root, n_keys: int, *, parents=None, weights=None, falloff: float = 0.5,
-                    translation_weight: float = 0.0, n_iter: int = 64) -> np.ndarray:
-    """:func:`select` on arrays: unit joint quaternions ``q`` of shape (n_frames, n_joints, 4)
-    and the root's path ``root`` of shape (n_frames, 3), cm."""
     n = q.shape[0]
     n_keys = check_n_keys(n_keys, n)
     w = _weights(weights, q.shape[1], parents, falloff)

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from keyposes.selection._common import check_n_keys, fill_longest_gaps
+from keyposes.budget import check_n_keys
+from keyposes.selection._common import fill_longest_gaps
 from keyposes.selection._protocol import Inputs, Selector
 
-__all__ = ["SELECTOR", "curvature", "frame_saliency", "saliency_keys", "select"]
+__all__ = ["SELECTOR", "curvature", "frame_saliency", "saliency_keys"]
 
 
 def curvature(c, *, fps: float, min_speed: float = 5.0) -> np.ndarray:
@@ -106,8 +107,8 @@ def frame_saliency(positions, *, fps: float, base_scale: float | None = None, jo
     return total
 
 
-def select(clip, *, n_keys: int, base_scale: float | None = None, joints=None,
-           min_gap: int | None = None, min_speed: float = 5.0) -> np.ndarray:
+def saliency_keys(P, n_keys: int, *, fps: float, base_scale: float | None = None, joints=None,
+                  min_gap: int | None = None, min_speed: float = 5.0) -> np.ndarray:
     """Keys at the strongest saliency peaks.
 
     Peaks of the frame saliency closer than ``min_gap`` frames are fused (the stronger
@@ -116,9 +117,12 @@ def select(clip, *, n_keys: int, base_scale: float | None = None, joints=None,
 
     Parameters
     ----------
-    clip : keyposes.clip.Clip
+    P : array_like of shape (n_frames, n_joints, 3)
+        Joint (or marker) positions, cm (``clip.positions``).
     n_keys : int
-        ``2 <= n_keys <= clip.n_frames``.
+        ``2 <= n_keys <= n_frames``.
+    fps : float
+        Frames per second.
     base_scale, joints, min_speed
         See :func:`frame_saliency`.
     min_gap : int, optional
@@ -128,13 +132,6 @@ def select(clip, *, n_keys: int, base_scale: float | None = None, joints=None,
     -------
     keys : ndarray of shape (n_keys,), int64
     """
-    return saliency_keys(clip.positions, n_keys, fps=clip.fps, base_scale=base_scale, joints=joints,
-                         min_gap=min_gap, min_speed=min_speed)
-
-
-def saliency_keys(P, n_keys: int, *, fps: float, base_scale: float | None = None, joints=None,
-                  min_gap: int | None = None, min_speed: float = 5.0) -> np.ndarray:
-    """:func:`select` on positions: ``P`` of shape (n_frames, n_joints, 3), cm; ``fps`` in Hz."""
     from scipy.signal import find_peaks  # on use: scipy.signal costs a second to import
 
     n = P.shape[0]

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from keyposes.selection._common import check_n_keys
+from keyposes.budget import check_n_keys
 from keyposes.selection._protocol import Inputs, Selector
 
-__all__ = ["SELECTOR", "select", "uniform_keys"]
+__all__ = ["SELECTOR", "uniform_keys"]
 
 
 def uniform_keys(n_frames: int, n_keys: int) -> np.ndarray:
@@ -23,23 +23,6 @@ def uniform_keys(n_frames: int, n_keys: int) -> np.ndarray:
     # floor(x + 0.5) rather than np.round: banker's rounding is not monotone in spacing,
     # round-half-up keeps the keys distinct whenever the spacing is at least one frame
     return np.floor(i * (n_frames - 1) / (n_keys - 1) + 0.5).astype(np.int64)
-
-
-def select(clip, *, n_keys: int) -> np.ndarray:
-    """Evenly spaced keys.
-
-    Parameters
-    ----------
-    clip : keyposes.clip.Clip
-    n_keys : int
-        ``2 <= n_keys <= clip.n_frames``.
-
-    Returns
-    -------
-    keys : ndarray of shape (n_keys,), int64
-        ``round(i (N - 1) / (n_keys - 1))`` for ``i = 0 .. n_keys - 1``.
-    """
-    return uniform_keys(clip.n_frames, n_keys)
 
 
 def _select(x: Inputs, n_keys: int, /) -> np.ndarray:

@@ -1,0 +1,249 @@
+"""The files of a batch run: which inputs are clips (and why the others are skipped), where
+each record goes, the content hash of each input, the output folder's manifest and its
+leftover temporary files.
+
+Nothing here reads motion: it decides, from names and ``stat``, what the workers will read.
+A path is never opened unless it is a regular file, so a named pipe cannot block the run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import stat
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from keyposes.batch.records import Skipped
+from keyposes.errors import FormatError, SettingsError
+from keyposes.io import READ_SUFFIXES
+from keyposes.outputs import OUTPUT_SUFFIXES
+
+__all__ = [
+    "MOTION_SUFFIXES",
+    "Found",
+    "Skipped",
+    "clean_temporary_files",
+    "find_inputs",
+    "input_files",
+    "input_sha256",
+    "output_paths",
+]
+
+#: What a clip is named (the readers' suffixes; an ``.asf`` skeleton is read with its ``.amc``).
+MOTION_SUFFIXES = tuple(s for s in READ_SUFFIXES if s != ".asf")
+#: Files keyposes itself writes that carry a motion suffix (``extract --bvh``): never inputs.
+OWN_OUTPUTS = tuple(s for s in OUTPUT_SUFFIXES if s.endswith(MOTION_SUFFIXES))
+#: The temporary files of :mod:`keyposes.io._atomic` (``.NAME.XXXXXXXX.tmp``).
+_TMP = re.compile(r"^\..+\.[A-Za-z0-9_]{6,}\.tmp$")
+
+
+@dataclass(frozen=True)
+class Found:
+    """The clips to process (sorted, each once) and every path passed over, with its reason."""
+
+    files: tuple[Path, ...]
+    skipped: tuple[Skipped, ...]
+
+
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISFIFO, "a named pipe"), (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a device"),
+                       (stat.S_ISBLK, "a device"), (stat.S_ISDIR, "a directory")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _classify(p: Path) -> str | None:
+    """Why ``p`` is not a clip to process, or None if it is one."""
+    name = p.name.lower()
+    if name.endswith(OWN_OUTPUTS):
+        return "a keyposes output (rebuilt clip), not an input"
+    if p.suffix.lower() not in MOTION_SUFFIXES:
+        if p.suffix.lower() == ".asf":
+            return "an ASF skeleton: read with the .amc files that use it"
+        return f"unsupported suffix {p.suffix or '(none)'!r}; batch reads {', '.join(MOTION_SUFFIXES)}"
+    try:
+        st = p.stat()  # follows symlinks
+    except FileNotFoundError:
+        return "a dangling symlink" if p.is_symlink() else "no such file"
+    except OSError as exc:
+        return f"cannot be read: {exc.strerror}"
+    if not stat.S_ISREG(st.st_mode):
+        return f"{_kind(st.st_mode)}, not a regular file"
+    return None
+
+
+def find_inputs(paths: Iterable[str | os.PathLike[str]]) -> Found:
+    """Every clip named or found under the folders named, and every path passed over.
+
+    Folders are walked recursively (symlinked folders are not followed, so a link loop
+    cannot make the walk endless); hidden files and folders (``.name``) are passed over
+    silently, as are the ``.asf`` skeletons, which the ``.amc`` files read. Everything else
+    that is not a regular ``.bvh``, ``.c3d`` or ``.amc`` file is listed in
+    :attr:`Found.skipped` with its reason: dangling symlinks, directories or pipes named
+    like clips, unsupported suffixes, keyposes' own ``*.rebuilt.bvh``.
+
+    Raises
+    ------
+    FileNotFoundError
+        For a path given that does not exist at all (a user's typo: nothing is run).
+
+    Examples
+    --------
+    >>> import keyposes as kp
+    >>> found = find_inputs([kp.sample_path()])
+    >>> [p.name for p in found.files], found.skipped
+    (['02_01_walk.bvh'], ())
+    """
+    files: dict[Path, None] = {}
+    skipped: list[Skipped] = []
+
+    def consider(p: Path, named: bool) -> None:
+        why = _classify(p)
+        if why is None:
+            files.setdefault(p, None)
+        elif named or not why.startswith("an ASF"):
+            skipped.append(Skipped(str(p), why))
+
+    for given in map(Path, paths):
+        if not given.exists() and not given.is_symlink():
+            raise FileNotFoundError(2, "no such file or folder", str(given))
+        if not given.is_dir():
+            consider(given, named=True)
+            continue
+        for folder, dirs, names in os.walk(given):
+            here = Path(folder)
+            keep = []
+            for d in sorted(dirs):
+                if d.startswith("."):
+                    continue
+                if Path(d).suffix.lower() in MOTION_SUFFIXES:
+                    skipped.append(Skipped(str(here / d), "a directory, not a regular file"))
+                if (here / d).is_symlink():
+                    skipped.append(Skipped(str(here / d), "a symlinked folder (not followed)"))
+                    continue
+                keep.append(d)
+            dirs[:] = keep
+            for n in sorted(names):
+                if not n.startswith("."):
+                    consider(here / n, named=False)
+    ordered = tuple(sorted(files))
+    return Found(ordered, tuple(sorted(skipped, key=lambda s: s.path)))
+
+
+def input_files(path: Path, reading: Mapping[str, Any]) -> list[Path]:
+    """The files a clip is read from: the clip, and for an ``.amc`` its ``.asf`` skeleton.
+
+    Raises ``FormatError`` when an ``.amc`` has no skeleton beside it (and none is given).
+    """
+    if path.suffix.lower() != ".amc":
+        return [path]
+    asf = reading.get("asf")
+    if asf is None:
+        from keyposes.io import _find_asf  # the reader's own pairing rule, so both agree
+
+        asf = _find_asf(path)
+    return [path, Path(asf)]
+
+
+def input_sha256(files: Sequence[Path], chunk: int = 1 << 20) -> str:
+    """SHA-256 of the files' contents, in order (name-independent: a renamed clip hashes the
+    same; a changed skeleton changes the hash of every ``.amc`` read with it).
+
+    Refuses (``FormatError``) anything that is not a regular file, before opening it.
+    """
+    h = hashlib.sha256()
+    for f in files:
+        try:
+            st = f.stat()
+        except OSError as exc:
+            raise FormatError(f"cannot be read: {exc.strerror}", path=str(f)) from None
+        if not stat.S_ISREG(st.st_mode):
+            raise FormatError(f"{_kind(st.st_mode)}, not a regular file", path=str(f))
+        with open(f, "rb") as fh:
+            while block := fh.read(chunk):
+                h.update(block)
+        h.update(b"\0")  # a boundary between files, so [ab, c] and [a, bc] differ
+    return h.hexdigest()
+
+
+def _common_root(paths: Sequence[Path]) -> Path | None:
+    if not paths:
+        return None
+    parents = [Path(os.path.abspath(p)).parent for p in paths]
+    root = parents[0]
+    for p in parents[1:]:
+        while root not in (p, *p.parents):
+            root = root.parent
+    return root
+
+
+def output_paths(files: Sequence[Path], out_dir: Path) -> list[Path]:
+    """``out_dir/<folders below the inputs' common root>/<stem>.keys.json`` for each clip.
+
+    Clips that share a stem in one folder (``walk.bvh``, ``walk.amc``) keep their suffix
+    (``walk.bvh.keys.json``), so no two clips write one record.
+    """
+    root = _common_root(files)
+    if root is None:
+        return []
+    named = [out_dir / Path(os.path.abspath(p)).relative_to(root).with_suffix(".keys.json") for p in files]
+    taken: dict[Path, int] = {}
+    for o in named:
+        taken[o] = taken.get(o, 0) + 1
+    return [o.with_name(f"{p.name}.keys.json") if taken[o] > 1 else o for p, o in zip(files, named, strict=True)]
+
+
+def clean_temporary_files(out_dir: Path) -> list[Path]:
+    """Remove the ``.NAME.XXXX.tmp`` files an interrupted atomic write left under ``out_dir``.
+
+    Only names of that exact pattern are removed; returns them.
+    """
+    removed = []
+    for folder, _dirs, names in os.walk(out_dir):
+        for n in names:
+            if _TMP.match(n):
+                p = Path(folder) / n
+                try:
+                    p.unlink()
+                except FileNotFoundError:
+                    continue
+                removed.append(p)
+    return sorted(removed)
+
+
+# ---------------------------------------------------------------- the manifest
+MANIFEST = "manifest.json"
+#: Files of a batch run in its output folder (besides the records ``*.keys.json``).
+RUN_FILES = (MANIFEST, "records.jsonl", "summary.json", "summary.csv")
+
+
+def settings_hash(identity: Mapping[str, Any]) -> str:
+    """SHA-256 of the canonical JSON of a run's identity (settings, reading options, version)."""
+    return hashlib.sha256(json.dumps(identity, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def read_manifest(out_dir: Path) -> dict[str, Any] | None:
+    """The manifest of the run in ``out_dir``, or None when there is none."""
+    p = out_dir / MANIFEST
+    try:
+        data = json.loads(p.read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError) as exc:
+        raise SettingsError(f"{p}: cannot be read as a manifest ({exc}); give another --out, or --overwrite") from None
+    if not isinstance(data, dict) or "settings_sha256" not in data:
+        raise SettingsError(f"{p}: not a keyposes batch manifest; give another --out, or --overwrite")
+    return data
+
+
+def previous_outputs(out_dir: Path) -> list[Path]:
+    """keyposes' own files from an earlier run under ``out_dir`` (records and run files)."""
+    found = [out_dir / n for n in RUN_FILES if (out_dir / n).exists()]
+    found += sorted(out_dir.rglob("*.keys.json"))
+    return found

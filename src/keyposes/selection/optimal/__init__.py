@@ -1,0 +1,141 @@
+"""The exact optimum: the keys that minimise the rebuild error, or the fewest within a budget.
+
+One door, the registry entry :data:`SELECTOR`, and two cost families behind it, each with its
+Python side and its numba kernels:
+
+:mod:`.channels` (kernels in :mod:`._channel_kernels`)
+    The clip's feature matrix rebuilt by linear interpolation: the total squared error
+    (``objective="sse"``, the default) or the worst frame error (``"max"``) for every count
+    at once, and the exact fewest keys within a largest channel error (``max_abs``).
+:mod:`.positions` (costs and proofs in :mod:`.position_cost`, kernels in :mod:`._position_kernels`)
+    Joint positions in cm on the clip played back (slerped rotations): the worst or total
+    squared joint error for every count (``objective="position_max"`` or ``"position_sse"``),
+    and the exact fewest keys within a cm budget (``position_max_cm``), with per-part budgets
+    from :mod:`.joint_groups`.
+
+:mod:`.reference` holds the brute-force oracles the tests check both against. The families are
+imported on first use, so that ``import keyposes`` loads no numba.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from keyposes.errors import CapNotCertifiedWarning, SettingsError
+from keyposes.selection._protocol import Inputs, Selector
+from keyposes.selection.optimal._common import CHANNEL_OBJECTIVES, segment_cap
+
+__all__ = ["CHANNEL_OBJECTIVES", "POSITION_OBJECTIVES", "SELECTOR"]
+
+#: Objectives measured on joint positions (cm) under the played rebuild (slerped rotations,
+#: lerped translations), by :mod:`.positions`; the others are the channel objectives of
+#: :func:`.channels.optimal_path`.
+POSITION_OBJECTIVES = {"position_max": "max", "position_sse": "sse"}
+#: Options of the position-space objectives and budgets only: per-part budgets.
+_POSITION_OPTIONS = ("groups", "joints", "exclude")
+
+
+def _position_options(options: dict) -> dict:
+    """The options of :mod:`.positions`' adapters (objective translated)."""
+    out = {k: v for k, v in options.items() if k in _POSITION_OPTIONS or k == "max_segment"}
+    if options.get("objective") in POSITION_OBJECTIVES:
+        out["objective"] = POSITION_OBJECTIVES[options["objective"]]
+    return out
+
+
+def _settings_errors(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)``, its refusals of a budget or an option (``ValueError``, e.g. an
+    unknown joint group or every joint left out) as ``SettingsError``."""
+    try:
+        return fn(*args, **kwargs)
+    except SettingsError:
+        raise
+    except ValueError as exc:
+        raise SettingsError(str(exc)) from None
+
+
+def _channel_options(options: dict) -> dict:
+    if any(k in options for k in _POSITION_OPTIONS):
+        raise SettingsError(f"{', '.join(k for k in _POSITION_OPTIONS if k in options)}: per-part budgets go with "
+                            "a position objective or a cm budget (objective position_max or position_sse, or "
+                            "--max-error with measure position_max_cm)")
+    return options
+
+
+def _select(x: Inputs, n_keys: int, /, **options) -> np.ndarray:
+    return _by_count(x, n_keys, **options)(n_keys)
+
+
+def _by_count(x: Inputs, max_keys: int, /, **options):
+    """One dynamic programme gives the optimum for every count at once."""
+    if options.get("objective") in POSITION_OBJECTIVES:
+        from keyposes.selection.optimal import positions
+
+        popts = _position_options(options)
+        ppath = _settings_errors(positions.by_count_path, x, max_keys, **popts)
+        return _warn_uncertified(ppath.keys, ppath.exact_counts, popts.get("max_segment"))
+    from keyposes.selection.optimal.channels import optimal_path
+
+    o = _channel_options(options)
+    path = optimal_path(x.features, max_keys=max_keys, objective=o.get("objective", "sse"), norm=o.get("norm", "l2"),
+                        max_segment=o.get("max_segment"))
+    return _warn_uncertified(path.keys, path.exact_counts, o.get("max_segment"))
+
+
+def _warn_uncertified(keys_of, exact_counts, max_segment):
+    """``keys_of``, warning (:class:`CapNotCertifiedWarning`) for a count not proved optimal."""
+
+    def keys(n_keys: int) -> np.ndarray:
+        out = keys_of(n_keys)
+        if not exact_counts[n_keys]:
+            warnings.warn(f"optimal with max_segment={max_segment}: the {n_keys} keys are the best with segments "
+                          f"of at most {max_segment} frames, not proved optimal over all key sets (a longer "
+                          "segment could do better; raise --max-segment or drop it for the exact optimum)",
+                          CapNotCertifiedWarning, stacklevel=2)
+        return out
+
+    return keys
+
+
+def _fewest(x: Inputs, max_error: float, measure: str, /, **options) -> np.ndarray | None:
+    """The exact fewest keys, where one programme gives them: for the worst joint error in cm
+    (``position_max_cm``, on skeletal clips) the position-space search of
+    :mod:`.positions`, whatever the objective chosen for counts; for
+    the largest channel error (``max_abs``, default objective) the channel minimax programme.
+    ``None`` otherwise (the caller then searches counts)."""
+    if measure == "position_max_cm" and x.quaternions is not None and x.skeleton is not None:
+        from keyposes.selection.optimal import positions
+
+        opts = _position_options(options)
+        opts.pop("objective", None)
+        return _settings_errors(positions.fewest, x, max_error, measure, **opts)
+    if measure != "max_abs" or options:
+        return None
+    from keyposes.selection.optimal.channels import fewest_keys_max
+
+    return fewest_keys_max(x.features, max_error, norm="linf")
+
+
+def _check(options) -> None:
+    objective = options.get("objective", "sse")
+    if objective not in CHANNEL_OBJECTIVES and objective not in POSITION_OBJECTIVES:
+        raise SettingsError(f"unknown objective {objective!r}; choose one of "
+                            f"{', '.join((*CHANNEL_OBJECTIVES, *POSITION_OBJECTIVES))}")
+    from keyposes.selection.optimal import channels, positions
+
+    try:
+        if objective in POSITION_OBJECTIVES:
+            positions.check_options(_position_options(options))
+        else:
+            channels._check_objective(objective, options.get("norm", "l2"))
+            if options.get("max_segment") is not None:
+                segment_cap(options["max_segment"], 2**62)
+    except ValueError as exc:
+        raise SettingsError(str(exc)) from None
+
+
+SELECTOR = Selector(_select, needs=("features",), uses=("positions", "quaternions"),
+                    options=("objective", "norm", "max_segment", *_POSITION_OPTIONS),
+                    check_options=_check, by_count=_by_count, fewest=_fewest)

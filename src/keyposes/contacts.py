@@ -1,7 +1,7 @@
 """Foot contacts, jump apexes and holds of a clip, from world joint positions (pure NumPy).
 
 A foot joint (the ankle and the toe of each leg, found from the body parts of
-:func:`keyposes.selection.joint_groups.joint_groups`, so CMU's ``LeftFoot``/``LeftToeBase``,
+:func:`keyposes.selection.optimal.joint_groups.joint_groups`, so CMU's ``LeftFoot``/``LeftToeBase``,
 Daz's ``lFoot``, 3ds Max's ``LeftAnkle``/``LeftToe``, Bandai Namco's ``Foot_L``/``Toes_L`` and
 the ASF's ``lfoot``/``ltoes`` all work; for marker data, markers labelled like a foot, ankle,
 heel or toe) is **in contact** at a frame when
@@ -81,7 +81,7 @@ def foot_legs(names: Sequence[str], skeleton: Skeleton | None) -> tuple[tuple[in
     """The foot joints of each leg, ankle first: ``((ankle, toe), ...)`` as joint indices.
 
     With a skeleton, each top joint of the ``feet`` body part of
-    :func:`~keyposes.selection.joint_groups.joint_groups` is an ankle, and its toe is the
+    :func:`~keyposes.selection.optimal.joint_groups.joint_groups` is an ankle, and its toe is the
     child leading to the most joints (none when the foot has no child). For marker data
     every marker labelled like a foot, ankle, heel or toe is a leg of its
     own (``skeleton`` None). Empty when the clip has no foot.
@@ -89,7 +89,7 @@ def foot_legs(names: Sequence[str], skeleton: Skeleton | None) -> tuple[tuple[in
     names = tuple(str(n) for n in names)
     if skeleton is None:
         return tuple((j,) for j, n in enumerate(names) if _FOOT_MARKER.search(n))
-    from keyposes.selection.joint_groups import joint_groups
+    from keyposes.selection.optimal.joint_groups import joint_groups
 
     par = np.asarray(skeleton.parents, dtype=np.int64)
     feet = set(joint_groups(skeleton)["feet"])

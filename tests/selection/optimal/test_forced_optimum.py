@@ -10,7 +10,8 @@ import pytest
 
 from keyposes.errors import SettingsError
 from keyposes.selection import forced as fk
-from keyposes.selection.optimal import fewest_keys_max, objective_value, optimal_path
+from keyposes.selection.optimal.channels import fewest_keys_max, optimal_path
+from keyposes.selection.optimal.reference import objective_value
 
 
 def _brute(X, n_keys, forced, objective, norm="l2"):

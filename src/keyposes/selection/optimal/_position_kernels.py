@@ -9,7 +9,9 @@ this module is longer than the project's usual 500 lines for that reason.
 Arrays travel in tuples, so that no kernel takes more than ten arguments:
 
 ``m``, the model (:meth:`PositionModel.kernel_args`)
-    ``(quats, trans, positions, parents, weights, need, chains, n_chain)``;
+    ``(quats, trans, positions, parents, weights, need, chains, n_chain, frame_weights)``
+    (``weights[k]``: the loosest weight of joint ``k`` over the frames, what the bounds use;
+    ``frame_weights[t, k]``: its weight at frame ``t``, what a segment's cost uses);
 ``bd``, the bounds (:meth:`PositionModel.bound_args`)
     ``(quats, trans, rel, parents, reach, theta_cap, dtrans_cap, path_angle, path_trans, C, fac)``;
 ``st``, the scan state (:func:`_scan_state`), and ``ws``, the scratch space (:func:`_workspace`).
@@ -123,7 +125,7 @@ def _segment(m, i, j, sse, stop, hint, ws):
     :func:`_workspace`. Returns ``(cost, complete)``: the exact cost when ``complete``,
     otherwise a value ``> stop`` that the cost is at least.
     """
-    quats, trans, positions, parents, weights, need, chains, n_chain = m
+    quats, trans, positions, parents, _, need, chains, n_chain, fw = m
     th, inv_sin, sgn, small, stamp, wm, wp, tag = ws
     n_j = quats.shape[1]
     if j - i < 2:
@@ -144,8 +146,8 @@ def _segment(m, i, j, sse, stop, hint, ws):
                 tag[2] += 1
             _joint(quats, trans, parents, i, j, r, a, ws)
             tag[1] += 1
-            if weights[r] > 0.0:
-                e = weights[r] * _err(positions, ht, r, wp)
+            if fw[ht, r] > 0.0:
+                e = fw[ht, r] * _err(positions, ht, r, wp)
                 if (sse and e * e > stop) or (not sse and e > stop):
                     hint[1] = r
                     return (e * e if sse else e), False
@@ -163,8 +165,8 @@ def _segment(m, i, j, sse, stop, hint, ws):
                 tag[2] += 1
             _joint(quats, trans, parents, i, j, k, a, ws)
             tag[1] += 1
-            if weights[k] > 0.0:
-                e = weights[k] * _err(positions, t, k, wp)
+            if fw[t, k] > 0.0:
+                e = fw[t, k] * _err(positions, t, k, wp)
                 if sse:
                     total += e * e
                     if total > stop:
@@ -340,11 +342,11 @@ def _scan_state(n_joints: int):
 
 
 @njit
-def _bfs(m, root, bd, st, ws, budget, ratio, max_seg):
-    """Breadth-first search for the fewest keys within ``budget`` over segments of at most
-    ``max_seg`` frames: returns parents, how many segments were costed, and whether the cap cut
-    no scan short (then the answer is the fewest over all key sets; the argument is in
-    ``positions``)."""
+def _bfs(m, root, bd, st, ws, budget, ratio, max_seg, min_gap):
+    """Breadth-first search for the fewest keys within ``budget`` over segments of ``min_gap``
+    to ``max_seg`` frames: returns parents (``parent[n - 1] < 0``: no such key set), how many
+    segments were costed, and whether the cap cut no scan short (then the answer is the fewest
+    over all key sets; the argument is in ``positions``)."""
     weights = m[4]
     n = root.shape[0]
     level = np.full(n, -1, dtype=np.int64)
@@ -384,7 +386,7 @@ def _bfs(m, root, bd, st, ws, budget, ratio, max_seg):
                         proved = True
                         break  # no segment this long or longer can meet the budget
                     check = max(h + 1, int(h * ratio))
-                if level[j] >= 0:
+                if h < min_gap or level[j] >= 0:
                     continue
                 if use_cone and not _in_cone(root, i, j, s_lo, s_hi):
                     continue

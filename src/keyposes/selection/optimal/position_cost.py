@@ -108,7 +108,11 @@ class PositionModel:
         ``positions`` minus the root joint's position (the ``Q`` of the module notes).
     parents : ndarray of shape (n_joints,), int64
     weights : ndarray of shape (n_joints,)
-        ``w_k``; 0 for joints that do not count.
+        ``w_k``, the loosest weight of each joint over the frames (``min_t frame_weights``):
+        what the bounds use; 0 for joints that do not count on every frame.
+    frame_weights : ndarray of shape (n_frames, n_joints)
+        ``w_tk``, the weight of joint ``k`` at frame ``t``: what a segment's cost uses
+        (``weights`` on every frame, unless per-frame budgets tighten some).
     need : ndarray of shape (n_joints,), bool
         Joints whose forward kinematics is needed (counted joints and their ancestors).
     chains : ndarray of shape (n_joints, depth + 1), int64
@@ -143,6 +147,7 @@ class PositionModel:
     path_angle: np.ndarray
     path_trans: np.ndarray
     joint_names: tuple[str, ...]
+    frame_weights: np.ndarray
 
     @property
     def n_frames(self) -> int:
@@ -154,13 +159,14 @@ class PositionModel:
 
     @property
     def counted(self) -> tuple[str, ...]:
-        """Names of the joints with a positive weight."""
-        return tuple(n for n, w in zip(self.joint_names, self.weights, strict=True) if w > 0)
+        """Names of the joints with a positive weight on some frame."""
+        on = (self.frame_weights > 0).any(axis=0)
+        return tuple(n for n, w in zip(self.joint_names, on, strict=True) if w)
 
     def kernel_args(self):
         """The model tuple ``m`` of the kernels (:mod:`~keyposes.selection.optimal._position_kernels`)."""
         return (self.quats, self.trans, self.positions, self.parents, self.weights, self.need,
-                self.chains, self.n_chain)
+                self.chains, self.n_chain, self.frame_weights)
 
     def bound_args(self, objective: str = "max"):
         """The arrays of the length bounds; ``fac[k]`` turns a threshold into ``beta_k``."""
@@ -185,7 +191,7 @@ def _angle_from(q, ref):
     return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
 
 
-def position_model(clip: Clip, weights=None) -> PositionModel:
+def position_model(clip: Clip, weights=None, *, frame_budgets=None, max_error: float | None = None) -> PositionModel:
     """The arrays the position-space kernels work on, from a clip.
 
     Parameters
@@ -196,6 +202,8 @@ def position_model(clip: Clip, weights=None) -> PositionModel:
     weights : array_like of shape (n_joints,), optional
         ``w_k >= 0`` per joint (default 1 for every joint); see
         :mod:`keyposes.selection.optimal.joint_groups` for weights from body-part budgets.
+    frame_budgets, max_error
+        Per-frame budgets, see :func:`position_model_from_arrays`.
 
     Returns
     -------
@@ -208,7 +216,8 @@ def position_model(clip: Clip, weights=None) -> PositionModel:
     # than recovering the translations from the positions, and the same to rounding)
     carrier = Motion(values=np.asarray(clip.channels, dtype=np.float64), frame_time=1.0, skeleton=skeleton)
     trans = local_translations(carrier) * float(getattr(clip, "cm_per_unit", 1.0))
-    return position_model_from_arrays(skeleton, clip.positions, clip.quaternions, weights, translations=trans)
+    return position_model_from_arrays(skeleton, clip.positions, clip.quaternions, weights, translations=trans,
+                                      frame_budgets=frame_budgets, max_error=max_error)
 
 
 def local_translations_cm(skeleton: Skeleton, positions, quaternions) -> np.ndarray:
@@ -234,10 +243,17 @@ def local_translations_cm(skeleton: Skeleton, positions, quaternions) -> np.ndar
 
 
 def position_model_from_arrays(skeleton: Skeleton, positions, quaternions, weights=None, *,
-                               translations=None) -> PositionModel:
+                               translations=None, frame_budgets=None,
+                               max_error: float | None = None) -> PositionModel:
     """The same model from the arrays a selector receives (``Inputs.skeleton``, ``.positions``,
     ``.quaternions``): world joint positions (cm) and sign-continuous local rotations; the local
-    translations (cm) are recovered from them unless given."""
+    translations (cm) are recovered from them unless given.
+
+    ``frame_budgets`` (cm, shape (n_frames, n_joints), ``inf`` where none applies) tighten the
+    budget of a joint on some frames, beside ``max_error`` ``E`` (the budget the weights refer
+    to): joint ``k`` at frame ``t`` must have ``e_tk <= min(E / w_k, B_tk)``, i.e. the weight
+    ``w_tk = max(w_k, E / B_tk)``. ``weights`` become the loosest, ``min_t w_tk``, for the
+    bounds (docs/selectors.md, "Per-frame budgets")."""
     n_j = skeleton.n_joints
     short = [skeleton.names[j] for j in range(n_j) if len(skeleton.rotation_order(j)) in (1, 2)]
     if short:
@@ -250,6 +266,16 @@ def position_model_from_arrays(skeleton: Skeleton, positions, quaternions, weigh
         raise ValueError(f"weights must be {n_j} finite values >= 0, one per joint")
     if not np.any(w > 0):
         raise ValueError("no joint counts: every weight is 0")
+    n_f = np.asarray(positions).shape[0]
+    fw = np.ascontiguousarray(np.broadcast_to(w, (n_f, n_j)), dtype=np.float64)
+    if frame_budgets is not None:
+        B = np.asarray(frame_budgets, dtype=np.float64)
+        if B.shape != (n_f, n_j) or np.any(np.isnan(B)) or np.any(B <= 0):
+            raise ValueError(f"frame budgets must be {n_f} x {n_j} values > 0 (inf where none applies)")
+        if max_error is None or not max_error > 0:
+            raise ValueError("frame budgets need the budget max_error (> 0) the weights refer to")
+        fw = np.ascontiguousarray(np.maximum(fw, float(max_error) / B))
+        w = fw.min(axis=0)
     parents = np.asarray(skeleton.parents, dtype=np.int64)
     quats = np.ascontiguousarray(quaternions, dtype=np.float64)
     positions = np.ascontiguousarray(positions, dtype=np.float64)
@@ -259,7 +285,7 @@ def position_model_from_arrays(skeleton: Skeleton, positions, quaternions, weigh
         translations = local_translations_cm(skeleton, positions, quats)
     trans = np.ascontiguousarray(translations, dtype=np.float64)
     rel = np.ascontiguousarray(positions - positions[:, :1, :])
-    need = w > 0
+    need = (fw > 0).any(axis=0)
     for k in range(n_j - 1, -1, -1):
         if need[k] and parents[k] >= 0:
             need[parents[k]] = True
@@ -284,7 +310,7 @@ def position_model_from_arrays(skeleton: Skeleton, positions, quaternions, weigh
     path_trans = np.zeros(quats.shape[:2])
     np.cumsum(np.linalg.norm(np.diff(trans, axis=0), axis=-1), axis=0, out=path_trans[1:])
     return PositionModel(quats, trans, positions, rel, parents, w, need, chains, n_chain,
-                         theta_cap, dtrans_cap, reach, path_angle, path_trans, tuple(skeleton.names))
+                         theta_cap, dtrans_cap, reach, path_angle, path_trans, tuple(skeleton.names), fw)
 
 
 # ---------------------------------------------------------------------------------------

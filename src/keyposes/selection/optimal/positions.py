@@ -122,7 +122,7 @@ def _check_budget(max_error) -> float:
 
 
 def fewest_keys(clip: Clip | PositionModel, max_error: float, *, weights=None,
-                max_segment: int | None = None) -> FewestKeys:
+                max_segment: int | None = None, frame_budgets=None, min_spacing: int = 1) -> FewestKeys:
     """The fewest keys with every counted joint within budget on every frame, exactly.
 
     Parameters
@@ -140,20 +140,34 @@ def fewest_keys(clip: Clip | PositionModel, max_error: float, *, weights=None,
         upper bound on the fewest: ``exact`` is True only when every scan was ended by a proof
         (cone or tail bound) before the cap, so no longer segment could have met the budget.
         The cost is at most ``n x max_segment`` segment scans.
+    frame_budgets : array_like of shape (n_frames, n_joints), optional
+        Per-frame budgets in cm beside ``max_error`` (``inf`` where none applies; ignored
+        when a model is given, which carries its own): joint ``k`` at frame ``t`` within
+        ``min(E / w_k, B_tk)``. Still exact (docs/selectors.md, "Per-frame budgets").
+    min_spacing : int
+        No two keys closer than this many frames; exact too (the search keeps only segments
+        at least this long). A ``ValueError`` when no such key set meets the budget.
 
     Returns
     -------
     FewestKeys
     """
     budget = _check_budget(max_error)
-    model = clip if isinstance(clip, PositionModel) else position_model(clip, weights)
+    model = clip if isinstance(clip, PositionModel) else position_model(
+        clip, weights, frame_budgets=frame_budgets, max_error=budget if frame_budgets is not None else None)
     n = model.n_frames
     if n < 2:
         raise ValueError(f"a clip needs at least 2 frames to have key frames, this one has {n}")
     max_seg = segment_cap(max_segment, n)
+    gap = int(min_spacing)
+    if gap < 1:
+        raise ValueError(f"min_spacing must be a whole number of frames >= 1, got {min_spacing!r}")
     root = np.ascontiguousarray(model.positions[:, 0, :])
     parent, costed, uncut = _bfs(model.kernel_args(), root, model.bound_args("max"), _scan_state(model.n_joints),
-                                 _workspace(model.n_joints), budget, _RATIO, max_seg)
+                                 _workspace(model.n_joints), budget, _RATIO, max_seg, gap)
+    if parent[n - 1] < 0:
+        raise ValueError(f"no key set with keys at least {gap} frames apart keeps every joint within the "
+                         f"{budget:g} cm budget")
     keys = [n - 1]
     while keys[-1] != 0:
         keys.append(int(parent[keys[-1]]))
@@ -291,13 +305,14 @@ def position_path(clip: Clip | PositionModel, *, max_keys: int, objective: str =
 # attributes ``skeleton``, ``positions`` (cm) and ``quaternions`` (the registry's Inputs).
 
 
-def _model(x, max_error: float, groups, joints, exclude) -> PositionModel:
+def _model(x, max_error: float, groups, joints, exclude, frame_budgets=None) -> PositionModel:
     if getattr(x, "skeleton", None) is None or getattr(x, "quaternions", None) is None:
         raise ValueError("the position-space optimum needs a skeleton (marker data has no joint rotations)")
     weights = None
     if groups or joints or exclude:
         weights = budget_weights(x.skeleton, max_error, groups=groups, joints=joints, exclude=exclude).weights
-    return position_model_from_arrays(x.skeleton, x.positions, x.quaternions, weights)
+    return position_model_from_arrays(x.skeleton, x.positions, x.quaternions, weights, frame_budgets=frame_budgets,
+                                      max_error=max_error if frame_budgets is not None else None)
 
 
 def check_options(options) -> None:
@@ -325,13 +340,15 @@ def by_count_path(x, max_keys: int, /, *, objective: str = "max", max_segment: i
 
 
 def fewest(x, max_error: float, measure: str, /, *, objective: str = "max", max_segment: int | None = None,
-           groups=None, joints=None, exclude=()):
+           groups=None, joints=None, exclude=(), frame_budgets=None, min_spacing: int = 1):
     """The exact fewest keys for ``measure == "position_max_cm"``, else ``None`` (the caller then
     searches counts). ``groups``/``joints``/``exclude`` set per-part budgets beside ``max_error``
-    (see :func:`keyposes.selection.optimal.joint_groups.budget_weights`)."""
+    (see :func:`keyposes.selection.optimal.joint_groups.budget_weights`); ``frame_budgets`` and
+    ``min_spacing`` as :func:`fewest_keys`."""
     if measure != MEASURE:
         return None
-    found = fewest_keys(_model(x, max_error, groups, joints, exclude), max_error, max_segment=max_segment)
+    found = fewest_keys(_model(x, max_error, groups, joints, exclude, frame_budgets), max_error,
+                        max_segment=max_segment, min_spacing=min_spacing)
     if not found.exact:
         warnings.warn(f"optimal with max_segment={max_segment}: the {found.n_keys} keys meet the {max_error:g} cm "
                       "budget, but fewer keys with a longer segment might too (an upper bound on the fewest; raise "

@@ -30,10 +30,12 @@ from keyposes.errors import SettingsError
 from keyposes.selection import curves, greedy, optimal, quaternion, saliency, uniform
 from keyposes.selection._protocol import INPUTS, Inputs, Selector
 from keyposes.selection.fewest import fewest_keys
+from keyposes.selection.forced import Rules, select_with
 
 __all__ = [
     "INPUTS",
     "SELECTORS",
+    "Rules",
     "Budget",
     "Inputs",
     "Selector",
@@ -167,6 +169,7 @@ def select(
     budget: Budget | None = None,
     *,
     error: Callable[[NDArray[np.int64]], float] | None = None,
+    rules: Rules | None = None,
     **options: Any,
 ) -> NDArray[np.int64]:
     """Key frames by ``method`` within ``budget``: the one door into every selector.
@@ -183,6 +186,10 @@ def select(
     error : callable, optional
         ``keys -> error`` in the unit of ``budget.max_error``, for an error budget the
         selector cannot meet exactly itself (the count is then searched for).
+    rules : Rules, optional
+        Forced keys, a least spacing and per-frame budgets every selector honours
+        (:mod:`keyposes.selection.forced`): exactly where the selector has a ``path`` (counts)
+        or a ``fewest`` with ``fewest_within`` (error budgets), by merging otherwise.
     **options
         The selector's options (:attr:`Selector.options`).
 
@@ -206,6 +213,11 @@ def select(
         raise SettingsError(f"method {method!r} needs {', '.join(missing)}, which the inputs do not have")
     n_keys = budget.count(x.n_frames)
     keys: Any
+    if rules is not None and not rules.trivial(x.n_frames):
+        keys = np.asarray(select_with(entry, method, x, budget, error, rules, dict(options)), dtype=np.int64)
+        if n_keys is not None and keys.shape != (n_keys,):
+            raise RuntimeError(f"selector {method!r} with forced keys returned {keys.shape[0]} keys, not {n_keys}")
+        return keys
     if budget.max_error is not None:
         keys = None
         if entry.fewest is not None:

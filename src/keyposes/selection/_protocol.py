@@ -86,6 +86,15 @@ class Selector:
         An exact error budget: ``fewest(inputs, max_error, measure, /, **options)`` returns
         the fewest keys whose ``measure`` is within ``max_error``, or ``None`` when it cannot
         answer exactly for that measure and options (then the generic search runs).
+    fewest_within : bool
+        ``fewest`` also takes ``frame_budgets=`` (cm per frame and joint, shape
+        (n_frames, n_joints), ``inf`` where none applies) and ``min_spacing=`` (frames) and
+        stays exact with them (returning ``None`` where it cannot).
+    path : callable, optional
+        Every count with its optimum: ``path(inputs, max_keys, /, **options)`` returns
+        ``(errors, keys_of, summed)``: ``errors[k]`` the optimum with ``k`` keys, ``keys_of(k)``
+        those keys, ``summed`` whether the objective adds over segments (else their largest).
+        Forced keys are then honoured exactly (:mod:`keyposes.selection.forced`).
     """
 
     select: Callable[..., Keys]
@@ -96,6 +105,8 @@ class Selector:
     own_count: bool = False
     by_count: Callable[..., Callable[[int], Keys]] | None = None
     fewest: Callable[..., Keys | None] | None = None
+    fewest_within: bool = False
+    path: Callable[..., tuple[Any, Callable[[int], Keys], bool]] | None = None
 
     def __post_init__(self) -> None:
         unknown = [n for n in self.needs + self.uses if n not in INPUTS]

@@ -29,7 +29,10 @@ Frames here are rows of the clip (0 .. n_frames - 1).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,7 +46,10 @@ __all__ = [
     "forced_rows",
     "merge_forced",
     "optimum_by_sections",
+    "Rules",
     "sections",
+    "select_with",
+    "sliced",
     "space_keys",
 ]
 
@@ -240,3 +246,111 @@ def optimum_by_sections(path_of: SectionPath, forced: NDArray[np.int64], n_keys:
     for (a, _), k, f in zip(parts, counts, keys_of, strict=True):
         keys.update(int(v) + a for v in f(k))
     return np.array(sorted(keys), dtype=np.int64), value
+
+
+# ---------------------------------------------------------------------------------------
+# The door's side: :func:`keyposes.selection.select` hands constrained selections here.
+
+
+@dataclass(frozen=True, eq=False)
+class Rules:
+    """What a selection must honour beside its budget (rows of the inputs).
+
+    Attributes
+    ----------
+    forced : ndarray of int64
+        Rows that must be keys (the first and last are added).
+    min_spacing : int
+        No two keys closer than this many frames.
+    frame_budgets : ndarray of shape (n_frames, n_joints) or None
+        Per-frame budgets in cm (``inf`` where none applies), with an error budget in cm.
+    """
+
+    forced: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    min_spacing: int = 1
+    frame_budgets: NDArray[np.float64] | None = None
+
+    def trivial(self, n_frames: int) -> bool:
+        inner = np.asarray(self.forced)
+        inner = inner[(inner > 0) & (inner < n_frames - 1)]
+        return inner.size == 0 and self.min_spacing <= 1 and self.frame_budgets is None
+
+
+def sliced(x: Any, a: int, b: int) -> Any:
+    """The inputs of the frames ``a .. b`` (an :class:`~keyposes.selection.Inputs`)."""
+    def cut(v):
+        return None if v is None else v[a:b + 1]
+
+    return dataclasses.replace(x, n_frames=b - a + 1, embedding=cut(x.embedding), features=cut(x.features),
+                               positions=cut(x.positions), quaternions=cut(x.quaternions))
+
+
+def _most_keys(forced: NDArray[np.int64], min_spacing: int) -> int:
+    """The largest count that fits with the forced keys and the spacing."""
+    return 1 + sum((b - a) // min_spacing for a, b in sections(forced))
+
+
+def select_with(entry: Any, method: str, x: Any, budget: Any, error: Callable[[NDArray[np.int64]], float] | None,
+                rules: Rules, options: dict[str, Any]) -> NDArray[np.int64]:
+    """Keys of ``entry`` within ``budget`` that honour ``rules`` (see the module notes): exactly
+    through the selector's ``path`` (counts) or ``fewest`` with ``fewest_within`` (error
+    budgets) section by section, by merging otherwise."""
+    from keyposes.selection.fewest import fewest_keys
+
+    n = x.n_frames
+    forced = forced_rows(rules.forced, n)
+    m = max(1, int(rules.min_spacing))
+    if m > 1 and np.diff(forced).min(initial=n) < m:
+        raise SettingsError(f"forced keys closer than the least spacing of {m} frames")
+    n_keys = budget.count(n)
+    F = rules.frame_budgets
+    if F is not None and budget.max_error is None:
+        raise SettingsError("per-frame budgets (--foot-drift) go with an error budget in cm (--max-error)")
+
+    def merged(count: int) -> NDArray[np.int64]:
+        return merge_forced(lambda k: np.asarray(entry.select(x, k, **options), dtype=np.int64), count, forced,
+                            min_spacing=m)
+
+    if budget.max_error is not None:
+        if entry.fewest is not None and entry.fewest_within:
+            def fewest_in(a: int, b: int) -> NDArray[np.int64]:
+                part = entry.fewest(sliced(x, a, b), budget.max_error, budget.measure,
+                                    frame_budgets=None if F is None else F[a:b + 1], min_spacing=m, **options)
+                if part is None:
+                    raise _NotExact
+                return np.asarray(part, dtype=np.int64)
+
+            try:
+                return fewest_by_sections(fewest_in, forced)
+            except _NotExact:
+                pass
+        if error is None:
+            raise SettingsError(f"an error budget for method {method!r} needs the error of a set of keys")
+        return fewest_keys(merged, error, budget.max_error, n_min=len(forced), n_max=_most_keys(forced, m))
+    if n_keys is None:
+        if not entry.own_count:
+            raise SettingsError(f"method {method!r} needs a number of keys, a key rate or an error budget")
+        own = np.union1d(np.asarray(entry.select(x, None, **options), dtype=np.int64), forced)
+        return space_keys(own, forced, m) if m > 1 else own
+    check_count(n_keys, forced)
+    if entry.path is not None and m == 1:
+        def path_of(a: int, b: int, max_keys: int):
+            errors, keys_of, _ = entry.path(sliced(x, a, b), max_keys, **options)
+            return errors, keys_of
+
+        return _by_sections_kind(path_of, forced, n_keys, entry, x, options)
+    return merged(n_keys)
+
+
+class _NotExact(Exception):
+    """A section the selector's exact programme cannot answer: merge instead."""
+
+
+def _by_sections_kind(path_of, forced, n_keys, entry, x, options) -> NDArray[np.int64]:
+    """:func:`optimum_by_sections` with the objective's kind (summed or largest), asked of the
+    programme on the shortest section of 3 frames or more (it depends on the options only)."""
+    parts = sections(forced)
+    a, b = min(parts, key=lambda p: (p[1] - p[0] < 2, p[1] - p[0]))
+    summed = bool(entry.path(sliced(x, a, b), 2, **options)[2]) if b - a >= 2 else False
+    keys, _ = optimum_by_sections(path_of, forced, n_keys, summed=summed)
+    return keys

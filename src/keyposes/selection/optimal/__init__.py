@@ -84,6 +84,24 @@ def _by_count(x: Inputs, max_keys: int, /, **options):
     return _warn_uncertified(path.keys, path.exact_counts, o.get("max_segment"))
 
 
+def _path(x: Inputs, max_keys: int, /, **options):
+    """``(errors, keys_of, summed)`` of the programme for every count (the door's ``path``)."""
+    if options.get("objective") in POSITION_OBJECTIVES:
+        from keyposes.selection.optimal import positions
+
+        popts = _position_options(options)
+        ppath = _settings_errors(positions.by_count_path, x, max_keys, **popts)
+        keys = _warn_uncertified(ppath.keys, ppath.exact_counts, popts.get("max_segment"))
+        return ppath.errors, keys, ppath.objective == "sse"
+    from keyposes.selection.optimal.channels import optimal_path
+
+    o = _channel_options(options)
+    objective = o.get("objective", "sse")
+    path = optimal_path(x.features, max_keys=max_keys, objective=objective, norm=o.get("norm", "l2"),
+                        max_segment=o.get("max_segment"))
+    return path.errors, _warn_uncertified(path.keys, path.exact_counts, o.get("max_segment")), objective == "sse"
+
+
 def _warn_uncertified(keys_of, exact_counts, max_segment):
     """``keys_of``, warning (:class:`CapNotCertifiedWarning`) for a count not proved optimal."""
 
@@ -99,19 +117,21 @@ def _warn_uncertified(keys_of, exact_counts, max_segment):
     return keys
 
 
-def _fewest(x: Inputs, max_error: float, measure: str, /, **options) -> np.ndarray | None:
+def _fewest(x: Inputs, max_error: float, measure: str, /, *, frame_budgets=None, min_spacing: int = 1,
+            **options) -> np.ndarray | None:
     """The exact fewest keys, where one programme gives them: for the worst joint error in cm
     (``position_max_cm``, on skeletal clips) the position-space search of
-    :mod:`.positions`, whatever the objective chosen for counts; for
-    the largest channel error (``max_abs``, default objective) the channel minimax programme.
-    ``None`` otherwise (the caller then searches counts)."""
+    :mod:`.positions`, whatever the objective chosen for counts, with per-frame budgets and a
+    least spacing; for the largest channel error (``max_abs``, default objective) the channel
+    minimax programme. ``None`` otherwise (the caller then searches counts)."""
     if measure == "position_max_cm" and x.quaternions is not None and x.skeleton is not None:
         from keyposes.selection.optimal import positions
 
         opts = _position_options(options)
         opts.pop("objective", None)
-        return _settings_errors(positions.fewest, x, max_error, measure, **opts)
-    if measure != "max_abs" or options:
+        return _settings_errors(positions.fewest, x, max_error, measure, frame_budgets=frame_budgets,
+                                min_spacing=min_spacing, **opts)
+    if measure != "max_abs" or options or frame_budgets is not None or min_spacing > 1:
         return None
     from keyposes.selection.optimal.channels import fewest_keys_max
 
@@ -138,4 +158,4 @@ def _check(options) -> None:
 
 SELECTOR = Selector(_select, needs=("features",), uses=("positions", "quaternions"),
                     options=("objective", "norm", "max_segment", *_POSITION_OPTIONS),
-                    check_options=_check, by_count=_by_count, fewest=_fewest)
+                    check_options=_check, by_count=_by_count, fewest=_fewest, fewest_within=True, path=_path)

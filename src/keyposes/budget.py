@@ -16,7 +16,7 @@ import numpy as np
 from keyposes.errors import SettingsError
 from keyposes.metrics import MEASURES
 
-__all__ = ["Budget", "check_n_keys", "n_keys_for_rate"]
+__all__ = ["Budget", "FrameBudget", "check_n_keys", "n_keys_for_rate"]
 
 
 def check_n_keys(n_keys, n_frames: int, *, name: str = "n_keys") -> int:
@@ -58,6 +58,39 @@ def n_keys_for_rate(key_rate: float, n_frames: int) -> int:
 
 
 @dataclass(frozen=True)
+class FrameBudget:
+    """A budget in cm for some joints on some frames: ``joints`` within ``cm`` of the original on
+    the file frames ``first .. last`` (both included), on top of the clip-wide budget.
+
+    Attributes
+    ----------
+    joints : tuple of str
+    first, last : int
+        File frames.
+    cm : float
+        > 0.
+    """
+
+    joints: tuple[str, ...]
+    first: int
+    last: int
+    cm: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joints", tuple(str(j) for j in self.joints))
+        for name in ("first", "last"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
+                raise SettingsError(f"a frame budget's {name} frame must be a whole number >= 0, got {v!r}")
+        if self.last < self.first:
+            raise SettingsError(f"a frame budget's last frame {self.last} comes before its first {self.first}")
+        if isinstance(self.cm, bool) or not isinstance(self.cm, numbers.Real) or not (
+                math.isfinite(float(self.cm)) and float(self.cm) > 0):
+            raise SettingsError(f"a frame budget must be a number of cm > 0, got {self.cm!r}")
+        object.__setattr__(self, "cm", float(self.cm))
+
+
+@dataclass(frozen=True)
 class Budget:
     """How many keys: a count, a rate, an error limit, or none of them (the method's own count).
 
@@ -75,6 +108,10 @@ class Budget:
         ``max_abs``). Positive.
     measure : str
         One of :data:`keyposes.metrics.MEASURES`, what ``max_error`` limits.
+    frame_budgets : tuple of FrameBudget
+        Per-frame budgets beside ``max_error`` (cm, with ``position_max_cm``): some joints
+        within a tighter budget on some frames. Exact with ``method="optimal"``
+        (docs/selectors.md, "Per-frame budgets"); ``--foot-drift`` adds one per contact span.
 
     Examples
     --------
@@ -90,8 +127,21 @@ class Budget:
     key_rate: float | None = None
     max_error: float | None = None
     measure: str = "position_max_cm"
+    frame_budgets: tuple[FrameBudget, ...] = ()
 
     def __post_init__(self) -> None:
+        fbs = []
+        for fb in self.frame_budgets:
+            if isinstance(fb, FrameBudget):
+                fbs.append(fb)
+            elif isinstance(fb, dict):
+                fbs.append(FrameBudget(**{k: tuple(v) if isinstance(v, list) else v for k, v in fb.items()}))
+            else:
+                fbs.append(FrameBudget(*fb))
+        object.__setattr__(self, "frame_budgets", tuple(fbs))
+        if self.frame_budgets and (self.max_error is None or self.measure != "position_max_cm"):
+            raise SettingsError("per-frame budgets go with a cm budget on the worst joint error (max_error with "
+                                "measure position_max_cm)")
         given = [v for v in (self.n_keys, self.key_rate, self.max_error) if v is not None]
         if len(given) > 1:
             raise SettingsError("give one of n_keys, key_rate and max_error (--keys, --rate, --max-error)")

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.ndimage import uniform_filter1d
 
 from keyposes.contacts import DEFAULT_HEIGHT_CM, DEFAULT_SPEED_M_S, Contacts
 
@@ -97,6 +96,8 @@ def skating_ratio(contacts: Contacts, positions: ArrayLike, fps: float, *, heigh
     float or None
         None without a foot or with fewer than 2 frames.
     """
+    from scipy.ndimage import uniform_filter1d  # on use: import keyposes loads no scipy
+
     F = _feet(contacts, positions)
     if not contacts.has_feet or F.shape[0] < 2:
         return None

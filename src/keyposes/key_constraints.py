@@ -22,43 +22,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from keyposes import contacts as _contacts
+from keyposes.budget import FrameBudget
 from keyposes.clip import Clip
 from keyposes.errors import FormatError, SettingsError
 
 __all__ = ["FrameBudget", "KeyConstraints", "Resolved", "keys_from_record", "parse_frames", "resolve"]
-
-
-@dataclass(frozen=True)
-class FrameBudget:
-    """A budget in cm for some joints on some frames: ``joints`` within ``cm`` of the original on
-    the file frames ``first .. last`` (both included), on top of the clip-wide budget.
-
-    Attributes
-    ----------
-    joints : tuple of str
-    first, last : int
-        File frames.
-    cm : float
-        > 0.
-    """
-
-    joints: tuple[str, ...]
-    first: int
-    last: int
-    cm: float
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "joints", tuple(str(j) for j in self.joints))
-        for name in ("first", "last"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
-                raise SettingsError(f"a frame budget's {name} frame must be a whole number >= 0, got {v!r}")
-        if self.last < self.first:
-            raise SettingsError(f"a frame budget's last frame {self.last} comes before its first {self.first}")
-        if isinstance(self.cm, bool) or not isinstance(self.cm, numbers.Real) or not (
-                math.isfinite(float(self.cm)) and float(self.cm) > 0):
-            raise SettingsError(f"a frame budget must be a number of cm > 0, got {self.cm!r}")
-        object.__setattr__(self, "cm", float(self.cm))
 
 
 def _flag(name: str) -> str:

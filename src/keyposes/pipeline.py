@@ -22,9 +22,10 @@ from keyposes.embedding import embed, embedding
 from keyposes.errors import SettingsError
 from keyposes.evaluation import error_of_keys, evaluate
 from keyposes.features import make_clip
+from keyposes.key_constraints import resolve
 from keyposes.motion import Motion
 from keyposes.result import Extraction, Result
-from keyposes.selection import inputs_for, select
+from keyposes.selection import Rules, inputs_for, select
 from keyposes.selection.curves import DEFAULT_SMOOTHING, characteristic_curves
 from keyposes.settings import Settings, frame_range
 
@@ -153,9 +154,16 @@ def extract(
         t0 = time.perf_counter()
         x = inputs_for(clip, settings.method, features=settings.features, embedding=Y)
         budget = settings.budget
-        error = error_of_keys(clip, budget.measure, rebuild=settings.rebuild) if budget.max_error is not None else None
-        keys = select(x, settings.method, budget, error=error, **settings.selector_options)
-        ev = evaluate(clip, keys, rebuild=settings.rebuild)
+        found = resolve(settings.constraints, clip, frame_budgets=budget.frame_budgets)
+        n_joints = clip.positions.shape[1]
+        rules = Rules(forced=found.forced, min_spacing=found.min_spacing or 1,
+                      frame_budgets=found.frame_matrix(n_joints))
+        error = None
+        if budget.max_error is not None:
+            error = error_of_keys(clip, budget.measure, rebuild=settings.rebuild,
+                                  budgets=found.budget_matrix(n_joints, budget.max_error))
+        keys = select(x, settings.method, budget, error=error, rules=rules, **settings.selector_options)
+        ev = evaluate(clip, keys, rebuild=settings.rebuild, contacts=found.contacts)
     seconds = time.perf_counter() - t0 + (embedding_seconds or 0.0)
     curves = None
     if Y is not None:

@@ -19,6 +19,7 @@ from keyposes.budget import Budget
 from keyposes.clip import FEATURES
 from keyposes.embedding import EMBEDDINGS, embedding_params
 from keyposes.errors import SettingsError
+from keyposes.key_constraints import KeyConstraints
 from keyposes.reconstruction import MODES
 from keyposes.selection import check_options, selector
 
@@ -145,6 +146,9 @@ class Settings:
         Seed of the embedding.
     embedding_options, selector_options : mapping
         Passed to :func:`keyposes.embedding.embed` and to the selector.
+    constraints : KeyConstraints
+        Keys every method must hold (forced, contact, apex and hold keys), a least spacing,
+        the foot drift and the contact thresholds (:mod:`keyposes.key_constraints`).
     frames : (int, int) or None
         First and last file frame to work on (inclusive, file numbering: ``--frames A:B``);
         ``None`` for the whole clip. A reference frame inside the range is still left out
@@ -171,8 +175,13 @@ class Settings:
     embedding_options: Mapping[str, Any] = field(default_factory=Options)
     selector_options: Mapping[str, Any] = field(default_factory=Options)
     frames: tuple[int | None, int | None] | None = None
+    constraints: KeyConstraints = field(default_factory=KeyConstraints)
 
     def __post_init__(self) -> None:
+        if isinstance(self.constraints, Mapping):
+            object.__setattr__(self, "constraints", KeyConstraints.from_dict(self.constraints))
+        if not isinstance(self.constraints, KeyConstraints):
+            raise SettingsError(f"constraints must be KeyConstraints, got {type(self.constraints).__name__}")
         entry = selector(self.method)
         _choice(self.embedding, EMBEDDINGS, "embedding")
         _choice(self.features, FEATURES, "features")
@@ -241,6 +250,12 @@ class Settings:
                 del d[k]
         if self.frames is not None:
             d["frames"] = list(self.frames)
+        if not self.budget.frame_budgets:
+            del d["budget"]["frame_budgets"]
+        else:
+            d["budget"]["frame_budgets"] = [{**fb, "joints": list(fb["joints"])} for fb in d["budget"]["frame_budgets"]]
+        if not self.constraints.is_default:
+            d["constraints"] = self.constraints.to_dict()
         return d
 
     @classmethod

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from keyposes.budget import Budget
+from keyposes.cli._constraints import add_key_constraints, key_constraints
 from keyposes.clip import FEATURES
 from keyposes.comparison import DEFAULT_METHODS, method_names
 from keyposes.embedding import EMBEDDINGS, TSNE_DEFAULTS, embedding
@@ -165,7 +166,7 @@ def settings(args: argparse.Namespace, **changes: Any) -> Settings:
         features=args.features, budget=budget(args), rebuild=args.rebuild,
         keep_reference_frame=args.keep_reference_frame, random_state=args.random_state,
         embedding_options=embedding_options(args), selector_options=selector_options(args),
-        frames=frames(args),
+        frames=frames(args), constraints=key_constraints(args),
     )
     values.update(changes)
     return Settings(**values)
@@ -256,6 +257,7 @@ def add_common(p: argparse.ArgumentParser) -> None:
                         "(p99, mean, and most methods) a smaller count may also meet E")
     p.add_argument("--error-measure", default=d.budget.measure, choices=MEASURES,
                    help="the error --max-error limits (default: %(default)s)")
+    add_key_constraints(p)
     T = TSNE_DEFAULTS
     t = p.add_argument_group("t-SNE settings (defaults: the reference MATLAB schedule the paper ran, "
                              "see docs/method.md)")

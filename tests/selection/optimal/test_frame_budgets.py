@@ -76,3 +76,57 @@ def test_least_spacing_and_forced_keys_are_exact(sample_bvh):
             assert np.diff(res.keys).min() >= m
             assert (_errors(clip, res.keys) <= B + 1e-9).all()
             assert res.n_keys == _brute(clip, B, min_spacing=m), (E, m)
+
+
+def _inputs(clip):
+    from keyposes.selection import inputs_for
+
+    return inputs_for(clip, "optimal")
+
+
+@pytest.mark.parametrize("objective", ["position_max", "position_sse"])
+def test_the_door_keeps_the_position_optimum_exact_given_forced_keys(sample_bvh, objective):
+    from keyposes.budget import Budget
+    from keyposes.selection import Rules, select
+
+    clip = _small(sample_bvh, n=11, offset=60)
+    x = _inputs(clip)
+    forced = (3, 4, 8)
+    n = clip.n_frames
+    for n_keys in range(len(forced) + 2, n + 1):
+        keys = select(x, "optimal", Budget(n_keys=n_keys), rules=Rules(forced=np.array(forced)), objective=objective)
+        assert len(keys) == n_keys and set(forced) <= set(keys.tolist())
+
+        def cost(k):
+            e = _errors(clip, k)
+            return e.max() if objective == "position_max" else (e ** 2).sum()
+
+        best = min(cost(k) for k in _sets(n, forced) if len(k) == n_keys)
+        assert cost(keys) == pytest.approx(best, rel=1e-7, abs=1e-9), n_keys
+
+
+def test_the_door_fewest_under_every_constraint_at_once(sample_bvh):
+    from keyposes.budget import Budget
+    from keyposes.selection import Rules, select
+
+    clip = _small(sample_bvh, n=12, offset=90)
+    x = _inputs(clip)
+    n, J = clip.n_frames, clip.positions.shape[1]
+    worst = _errors(clip, [0, n - 1]).max()
+    feet = [j for j, name in enumerate(clip.joint_names) if "Foot" in name]
+    forced = (5,)
+    for E in (0.15 * worst, 0.35 * worst):
+        F = np.full((n, J), np.inf)
+        F[1:4, feet] = 0.3 * E
+        B = np.minimum(F, E)
+        for m in (1, 2):
+            want = _brute(clip, B, forced=forced, min_spacing=m)
+            rules = Rules(forced=np.array(forced), min_spacing=m, frame_budgets=F)
+            if want is None:
+                with pytest.raises(Exception, match="apart"):
+                    select(x, "optimal", Budget(max_error=float(E)), rules=rules)
+                continue
+            keys = select(x, "optimal", Budget(max_error=float(E)), rules=rules)
+            assert 5 in keys and np.diff(keys).min() >= m
+            assert (_errors(clip, keys) <= B + 1e-9).all()
+            assert len(keys) == want, (E, m)

@@ -51,19 +51,33 @@ def variants(budget: float, drift: float):
 
 def run(data: Path, budget: float, drift: float) -> list[dict]:
     import keyposes as kp
+    from keyposes.contacts import clip_contacts
+    from keyposes.foot_skate import skating_pairs
 
     rows = []
     for path in clips(data):
         motion = kp.read(path)
         for name, settings in variants(budget, drift):
             t0 = time.process_time()
-            r = kp.extract(motion, settings).result
+            ex = kp.extract(motion, settings)
+            r = ex.result
             cpu = time.process_time() - t0
             e = r.errors
+            # where the rebuild's extra skating pairs are: on frames the original has planted, or
+            # in the swing (a fast toe that dips under GMD's 5 cm in the rebuild)
+            c = clip_contacts(ex.clip)
+            added_in = added_out = None
+            if c.has_feet:
+                was = skating_pairs(c, ex.clip.positions, ex.clip.fps)
+                now = skating_pairs(c, ex.rebuilt_positions, ex.clip.fps)
+                toes = [leg[-1] for leg in c.legs]
+                planted = c.in_contact[:-1, toes] & c.in_contact[1:, toes]
+                added = now & ~was
+                added_in, added_out = int((added & planted).sum()), int((added & ~planted).sum())
             row = {"clip": path.name, "frames": r.n_frames_used, "variant": name, "keys": r.n_keys,
                    "max_cm": e.position_max_cm, "skate_cm": e.skate_cm, "stance_drift_max_cm": e.stance_drift_max_cm,
                    "skating_ratio_original": e.skating_ratio_original, "skating_ratio": e.skating_ratio,
-                   "cpu_s": round(cpu, 3)}
+                   "added_pairs_planted": added_in, "added_pairs_swing": added_out, "cpu_s": round(cpu, 3)}
             rows.append(row)
             say(f"{path.name:40s} {name:18s} {r.n_keys:5d} keys  max {e.position_max_cm:.3f} cm  {cpu:.1f} s")
     return rows
@@ -82,7 +96,8 @@ def table(rows: list[dict], budget: float, drift: float) -> str:
     for r in rows:
         lines.append(f"| {r['clip']} | {r['frames']} | {r['variant']} | {r['keys']} | {r['max_cm']:.3f} | "
                      f"{_f(r['skate_cm'], '.3f')} | {_f(r['stance_drift_max_cm'], '.3f')} | "
-                     f"{_f(r['skating_ratio_original'], '.3f')} | {_f(r['skating_ratio'], '.3f')} |")
+                     f"{_f(r['skating_ratio_original'], '.3f')} | {_f(r['skating_ratio'], '.3f')} | "
+                     f"{_f(r['added_pairs_planted'], 'd')} / {_f(r['added_pairs_swing'], 'd')} |")
     return "\n".join(lines)
 
 

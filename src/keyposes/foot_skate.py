@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike
 
 from keyposes.contacts import DEFAULT_HEIGHT_CM, DEFAULT_SPEED_M_S, Contacts
 
-__all__ = ["SKATE_FIELDS", "skate_cm", "skate_errors", "skating_ratio", "stance_drift_max_cm"]
+__all__ = ["SKATE_FIELDS", "skate_cm", "skate_errors", "skating_pairs", "skating_ratio", "stance_drift_max_cm"]
 
 #: The fields :func:`skate_errors` returns (cm, cm, fraction, fraction).
 SKATE_FIELDS = ("skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original")
@@ -77,6 +77,28 @@ def stance_drift_max_cm(contacts: Contacts, original: ArrayLike, rebuilt: ArrayL
     return float(np.nanmax(np.where(contacts.in_contact, d, np.nan)))
 
 
+def skating_pairs(contacts: Contacts, positions: ArrayLike, fps: float, *, height_cm: float = DEFAULT_HEIGHT_CM,
+                  speed_m_s: float = DEFAULT_SPEED_M_S, window: int = GMD_WINDOW) -> np.ndarray | None:
+    """The frame pairs GMD counts as skating, per leg: bool (n_frames - 1, n_legs), or None
+    without a foot or with fewer than 2 frames (arguments as :func:`skating_ratio`)."""
+    from scipy.ndimage import uniform_filter1d  # on use: import keyposes loads no scipy
+
+    F = _feet(contacts, positions)
+    if not contacts.has_feet or F.shape[0] < 2:
+        return None
+    toes = [leg[-1] for leg in contacts.legs]
+    F = F[:, toes, :]
+    height = F[..., contacts.up] - contacts.floor_cm - contacts.clearance_cm[toes]
+    horizontal = [a for a in range(3) if a != contacts.up]
+    vel = np.linalg.norm(np.diff(F[..., horizontal], axis=0), axis=-1) * fps / 100.0  # m/s, (n - 1, legs)
+    vel = np.nan_to_num(vel, nan=0.0)
+    avg = uniform_filter1d(vel, size=window, axis=0, mode="constant", origin=0)
+    with np.errstate(invalid="ignore"):
+        low = height < height_cm
+    contact = low[:-1] & low[1:]
+    return contact & (vel > speed_m_s) & (avg > speed_m_s)
+
+
 def skating_ratio(contacts: Contacts, positions: ArrayLike, fps: float, *, height_cm: float = DEFAULT_HEIGHT_CM,
                   speed_m_s: float = DEFAULT_SPEED_M_S, window: int = GMD_WINDOW) -> float | None:
     """GMD's skating ratio of ``positions`` (the original's or a rebuild's), in [0, 1].
@@ -96,22 +118,9 @@ def skating_ratio(contacts: Contacts, positions: ArrayLike, fps: float, *, heigh
     float or None
         None without a foot or with fewer than 2 frames.
     """
-    from scipy.ndimage import uniform_filter1d  # on use: import keyposes loads no scipy
-
-    F = _feet(contacts, positions)
-    if not contacts.has_feet or F.shape[0] < 2:
+    skating = skating_pairs(contacts, positions, fps, height_cm=height_cm, speed_m_s=speed_m_s, window=window)
+    if skating is None:
         return None
-    toes = [leg[-1] for leg in contacts.legs]
-    F = F[:, toes, :]
-    height = F[..., contacts.up] - contacts.floor_cm - contacts.clearance_cm[toes]
-    horizontal = [a for a in range(3) if a != contacts.up]
-    vel = np.linalg.norm(np.diff(F[..., horizontal], axis=0), axis=-1) * fps / 100.0  # m/s, (n - 1, legs)
-    vel = np.nan_to_num(vel, nan=0.0)
-    avg = uniform_filter1d(vel, size=window, axis=0, mode="constant", origin=0)
-    with np.errstate(invalid="ignore"):
-        low = height < height_cm
-    contact = low[:-1] & low[1:]
-    skating = contact & (vel > speed_m_s) & (avg > speed_m_s)
     return float(skating.any(axis=1).sum() / skating.shape[0])
 
 

@@ -90,8 +90,8 @@ def _f(v, fmt):
 def table(rows: list[dict], budget: float, drift: float) -> str:
     lines = [
         "| clip | frames | variant | keys | max cm | skate_cm | stance_drift_max_cm | skating ratio, original | "
-        "skating ratio, rebuild |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|",
+        "skating ratio, rebuild | skating pairs added: planted / swing |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(f"| {r['clip']} | {r['frames']} | {r['variant']} | {r['keys']} | {r['max_cm']:.3f} | "
@@ -136,10 +136,13 @@ def main(argv=None) -> int:
     import numpy
 
     rows = run(args.data, args.budget, args.drift)
-    head = (f"feet at a {args.budget:g} cm budget (worst joint, every frame), foot drift {args.drift:g} cm\n"
+    head = (f"Feet at a {args.budget:g} cm budget (worst joint, every frame), foot drift {args.drift:g} cm; "
             f"{platform.machine()}, 2 cores (shared by several jobs), numpy {numpy.__version__}, "
-            f"numba {numba.__version__}; CPU seconds per run in contacts.json, for information only")
-    text = "\n".join([head, "", table(rows, args.budget, args.drift), "", "targets:", *targets(rows, args.drift), ""])
+            f"numba {numba.__version__}; CPU seconds per run in contacts.json, for information only. "
+            "Skating pairs added: frame pairs GMD counts as skating in the rebuild and not in the original, "
+            "on frames the original has that toe planted / in its swing.")
+    text = "\n".join([head, "", table(rows, args.budget, args.drift), "", "Targets, clip by clip:", "",
+                      "```", *targets(rows, args.drift), "```", ""])
     out = REPO / "benchmarks" / "results"
     (out / "contacts.txt").write_text(text)
     (out / "contacts.json").write_text(json.dumps(rows, indent=1) + "\n")

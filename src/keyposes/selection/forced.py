@@ -225,6 +225,11 @@ def combine_counts(costs: Iterable[ArrayLike], n_keys: int, *, summed: bool) -> 
 SectionPath = Callable[[int, int, int], tuple[ArrayLike, KeysOfCount]]
 
 
+def _two_keys(last: int) -> KeysOfCount:
+    """``k -> [0, last]``: a section of 1 or 2 frames has only its two ends as keys."""
+    return lambda k: np.array([0, last], dtype=np.int64)
+
+
 def optimum_by_sections(path_of: SectionPath, forced: NDArray[np.int64], n_keys: int, *,
                         summed: bool) -> tuple[NDArray[np.int64], float]:
     """The optimal ``n_keys`` keys holding every forced row, and their value (see the module
@@ -232,11 +237,12 @@ def optimum_by_sections(path_of: SectionPath, forced: NDArray[np.int64], n_keys:
     check_count(n_keys, forced)
     parts = sections(forced)
     cap = n_keys - len(parts) + 1  # every other section keeps at least its two ends
-    costs, keys_of = [], []
+    costs: list[NDArray[np.float64]] = []
+    keys_of: list[KeysOfCount] = []
     for a, b in parts:
         if b - a < 2:
             costs.append(np.array([np.inf, np.inf, 0.0]))
-            keys_of.append(lambda k, m=b - a: np.array([0, m], dtype=np.int64))
+            keys_of.append(_two_keys(b - a))
             continue
         c, f = path_of(a, b, min(b - a + 1, cap))
         costs.append(np.asarray(c, dtype=np.float64))

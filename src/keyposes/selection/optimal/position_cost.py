@@ -160,8 +160,8 @@ class PositionModel:
     @property
     def counted(self) -> tuple[str, ...]:
         """Names of the joints with a positive weight on some frame."""
-        on = (self.frame_weights > 0).any(axis=0)
-        return tuple(n for n, w in zip(self.joint_names, on, strict=True) if w)
+        on = np.asarray((self.frame_weights > 0).any(axis=0), dtype=bool)
+        return tuple(n for n, w in zip(self.joint_names, on.tolist(), strict=True) if w)
 
     def kernel_args(self):
         """The model tuple ``m`` of the kernels (:mod:`~keyposes.selection.optimal._position_kernels`)."""
@@ -285,7 +285,7 @@ def position_model_from_arrays(skeleton: Skeleton, positions, quaternions, weigh
         translations = local_translations_cm(skeleton, positions, quats)
     trans = np.ascontiguousarray(translations, dtype=np.float64)
     rel = np.ascontiguousarray(positions - positions[:, :1, :])
-    need = (fw > 0).any(axis=0)
+    need = np.asarray((fw > 0).any(axis=0), dtype=bool)
     for k in range(n_j - 1, -1, -1):
         if need[k] and parents[k] >= 0:
             need[parents[k]] = True

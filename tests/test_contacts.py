@@ -139,3 +139,26 @@ def test_developer_clips_agree_with_the_reference(shared_data):
         assert (plain == c.in_contact).mean() >= 0.9, path.name
         assert 0.05 < c.in_contact.mean() < 0.99, path.name  # found some contact, not everything
     assert seen >= 10
+
+
+def test_thresholds_mean_the_same_in_any_length_unit(sample_motion):
+    """The same take in a unit ten times smaller (offsets and position channels x 10, ten times
+    fewer cm per unit) has the same contacts: every threshold is in cm of world positions."""
+    import dataclasses
+
+    m = sample_motion
+    sk = m.skeleton
+    scaled = dataclasses.replace(sk, offsets=np.asarray(sk.offsets) * 10.0)
+    values = np.array(m.values, dtype=float)
+    pos = np.zeros(values.shape[1], dtype=bool)
+    col = 0
+    for chans in sk.channels:
+        for c in chans:
+            pos[col] = c.endswith("position")
+            col += 1
+    values[:, pos] *= 10.0
+    small = m.replace(skeleton=scaled, values=values, cm_per_unit=m.cm_per_unit / 10.0)
+    a = clip_contacts(kp.make_clip(m))
+    b = clip_contacts(kp.make_clip(small))
+    np.testing.assert_array_equal(a.in_contact, b.in_contact)
+    assert a.floor_cm == pytest.approx(b.floor_cm)

@@ -26,7 +26,8 @@ the skeleton, independent of the floor), so that ``floor_cm=`` moves every heigh
 
 Also here: **jump apexes** (the root's highest frame in a flight, where its vertical speed
 goes from rising to falling while no foot joint is in contact; a flight lasts from
-``min_span`` frames to ``MAX_FLIGHT_S`` (1 s) between two contacts) and **holds** (spans
+``min_span`` frames to ``MAX_FLIGHT_S`` (1 s) between two contacts; looked for only when the
+foot joints include a left and a right one) and **holds** (spans
 of at least ``hold_frames`` frames in which every joint stays within ``hold_cm`` of where it is
 at the span's first frame: every channel still, up to that tolerance).
 
@@ -299,7 +300,11 @@ def detect_contacts(
         for a, b in runs(locked):
             if b - a + 1 >= int(min_span):
                 in_contact[a:b + 1, i] = True
-    apexes = _apexes(P, parents, up, in_contact, int(min_span), float(fps))
+    # a flight needs both feet in the air: without a left and a right foot (a single tracked
+    # leg, unlabelled foot markers) every swing would look like one
+    sides = {body.side(names[j]) for j in joints}
+    apexes = (_apexes(P, parents, up, in_contact, int(min_span), float(fps)) if {"left", "right"} <= sides
+              else np.zeros(0, dtype=np.int64))
     return Contacts(joints=joints, names=tuple(names[j] for j in joints), legs=tuple(legs_idx), up=up,
                     floor_cm=floor, clearance_cm=clearance, heights_cm=heights, in_contact=in_contact,
                     apexes=apexes, holds=holds)

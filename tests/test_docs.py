@@ -48,3 +48,21 @@ def test_the_readme_cites_the_paper_and_says_how_tests_skip():
     assert "pytest -rs" in text and "paper.txt" not in text  # a path users do not have
     for extra in tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]:
         assert f"`{extra}`" in text, f"extra {extra} not listed in the README"
+
+
+def _layout_names() -> set[str]:
+    text = (REPO / "docs" / "architecture.md").read_text()
+    section = text.split("## Layout", 1)[1].split("\n## ", 1)[0]
+    table = [line for line in section.splitlines() if line.startswith("| ") and not line.startswith("| layer")]
+    names = re.findall(r"`(_?[a-z][a-z0-9_/]*)`", "".join(line.split("|")[2] for line in table))
+    return {m.rstrip("/").rsplit("/", 1)[-1] for m in names}
+
+
+def test_every_module_the_layout_table_names_exists():
+    src = REPO / "src" / "keyposes"
+    modules = {p.stem for p in src.rglob("*.py")} | {p.name for p in src.rglob("*") if p.is_dir()}
+    code = "".join(p.read_text() for p in src.rglob("*.py"))
+    modules |= {n for n in re.findall(r"^def ([a-z_]+)\(", code, re.M)}  # the functions it names beside them
+    names = _layout_names()
+    assert {"optimal", "channels", "_channel_kernels", "subsample", "records", "_faults"} <= names
+    assert not sorted(names - modules), "docs/architecture.md names modules that do not exist"

@@ -18,8 +18,10 @@ the letter (``tests/blender/test_blender_addon.py`` checks that the keys are the
   it, the error being the largest joint distance (cm) between the pose and its slerp rebuild
   (rotations slerped, translations lerped between keys), keyposes' ``position_max_cm``.
 
-A method that the library adds later (the exact centimetre optimum, issue 9) is one more entry
-in :data:`METHODS` and one function of the same signature.
+A new method is one more entry in :data:`METHODS` and one function of the same signature. The
+library's exact centimetre optimum (``keyposes.selection.optimal.positions``) is not one of them:
+its search runs in numba kernels, which Blender cannot load; here a centimetre budget is met by
+the bisection above, over the methods listed.
 
 This module imports no ``bpy``, so it is tested in the project's own test suite too.
 """

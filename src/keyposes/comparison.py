@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from keyposes import metrics
-from keyposes.embedding import EMBEDDINGS
+from keyposes.embedding import embedding
 from keyposes.errors import SettingsError
 from keyposes.features import make_clip
 from keyposes.motion import Motion
@@ -163,8 +163,7 @@ def compare(
     embeddings = list(embeddings)
     with naming(motion.source):
         for e in embeddings:
-            if e not in EMBEDDINGS:
-                raise SettingsError(f"unknown embedding {e!r}; choose one of {', '.join(EMBEDDINGS)}")
+            embedding(e)  # a SettingsError listing the choices
         for m in methods:
             if m not in SELECTORS:
                 raise SettingsError(f"unknown method {m!r}; choose one of {', '.join(SELECTORS)}")

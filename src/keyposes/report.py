@@ -111,6 +111,7 @@ class _Clip:
     """One clip of the report: its primary extraction and, if any, its comparison."""
 
     def __init__(self, item, primary):
+        self.comparison: Comparison | None
         if isinstance(item, Comparison):
             self.comparison = item
             results = dict(item.results)
@@ -347,7 +348,7 @@ def _summary_section(clips, ids):
     ce = np.concatenate([np.asarray(c.ex.channel_error, dtype=float) for c in clips]) if clips else np.zeros(0)
     worst = rows[0] if rows else None
     total = ""
-    if pe.size:
+    if pe.size and worst is not None:
         total = (
             f'<p class="dataset">Over all {len(rows)} clip(s): {n_frames} frames, {n_keys} keys '
             f"({100.0 * n_keys / max(1, n_frames):.2f}%), MAE {_num(np.nanmean(ce), '{:.4g}')}; position error over "

@@ -17,7 +17,7 @@ from typing import Any
 
 from keyposes.budget import Budget
 from keyposes.clip import FEATURES
-from keyposes.embedding import EMBEDDINGS, embedding_params
+from keyposes.embedding import embedding, embedding_params
 from keyposes.errors import SettingsError
 from keyposes.reconstruction import MODES
 from keyposes.selection import check_options, selector
@@ -174,7 +174,7 @@ class Settings:
 
     def __post_init__(self) -> None:
         entry = selector(self.method)
-        _choice(self.embedding, EMBEDDINGS, "embedding")
+        embedding(self.embedding)  # a SettingsError listing the choices
         _choice(self.features, FEATURES, "features")
         _choice(self.rebuild, REBUILDS, "rebuild")
         if not isinstance(self.budget, Budget):

@@ -109,6 +109,7 @@ def test_compare_and_batch_take_it_and_record_it(sample_bvh, capsys, tmp_path, m
     clip = json.loads(capsys.readouterr().out)["clips"][0]
     # compare's JSON holds no settings: the frames t-SNE was given show the stride
     assert seen == [len(subsample_rows(_n_used(clip), 4))]  # 87 of 343 frames
+    monkeypatch.undo()  # the counting t-SNE is a local function: it cannot travel to a batch worker
     assert main(["batch", str(sample_bvh), "--out", str(tmp_path / "run"), *args]) == 0
     manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())
     assert manifest["settings"]["embedding_options"]["stride"] == 4

@@ -203,7 +203,7 @@ def test_write_report_is_atomic_and_checks_the_suffix(tmp_path, clips):
 
 
 def test_marker_data_player_and_report():
-    from test_plot import marker_extraction
+    from builders import marker_extraction
 
     ex = marker_extraction()
     data = report.player_data(ex)

@@ -69,7 +69,8 @@ from keyposes.batch.files import (
 from keyposes.batch.pool import SupervisedPool, failure
 from keyposes.batch.records import ClipRecord, Failure, Record, Skipped
 from keyposes.batch.summary import LEDGER, Ledger, SummaryBuilder, write_csv_from_ledger
-from keyposes.embedding import embedding
+from keyposes.embedding import BUILT_IN, Embedding, embedding
+from keyposes.embedding import using as using_embeddings
 from keyposes.errors import FormatError, SettingsError
 from keyposes.io import read
 from keyposes.io._atomic import atomic_write_text
@@ -100,14 +101,15 @@ def _one_line(exc: BaseException) -> str:
 
 
 def run_clip(path: str, out: str | None, settings: Settings, reading: Mapping[str, Any],
-             entry: Selector | None = None) -> ClipRecord | Failure:
+             entry: Selector | None = None, embedder: Embedding | None = None) -> ClipRecord | Failure:
     """One task: read ``path``, extract, write the record to ``out``; never raises an
     ``Exception`` (a failure is returned as a record).
 
-    ``entry`` is the registry entry of ``settings.method`` as the caller has it: a selector
-    registered at run time in the parent (a plugin) answers for its name in this task
-    (:func:`keyposes.selection.using`; the worker's registry is left as it is), so that it runs
-    there too (its function must be importable by the worker, as pickling requires).
+    ``entry`` and ``embedder`` are the registry entries of ``settings.method`` and
+    ``settings.embedding`` as the caller has them: a selector or an embedding registered at run
+    time in the parent (a plugin) answers for its name in this task (:func:`keyposes.selection.using`,
+    :func:`keyposes.embedding.using`; the worker's registries are left as they are), so that it runs
+    there too (its functions must be importable by the worker, as pickling requires).
 
     Returns
     -------
@@ -115,7 +117,8 @@ def run_clip(path: str, out: str | None, settings: Settings, reading: Mapping[st
         ``row`` is :data:`~keyposes.result.BATCH_COLUMNS`.
     """
     t0 = time.perf_counter()
-    with using({} if entry is None else {settings.method: entry}):
+    with using({} if entry is None else {settings.method: entry}), \
+            using_embeddings({} if embedder is None else {settings.embedding: embedder}):
         return _run_clip(path, out, settings, reading, t0)
 
 
@@ -365,6 +368,10 @@ def run_batch(
                     on_record(rec)
 
         tasks = []
+        # an embedding registered at run time travels with each task (a worker starts with the built-in ones)
+        embedder = embedding(settings.embedding) if settings.embeds else None
+        if embedder is not None and BUILT_IN.get(settings.embedding) is embedder:
+            embedder = None
         for s in inputs.skipped:
             note(s)
         for i, (p, o) in enumerate(zip(inputs.files, outs, strict=True)):
@@ -372,7 +379,7 @@ def run_batch(
             if done is not None:
                 note(done)
             else:
-                tasks.append((i, (str(p), str(o), settings, reading, selector(settings.method))))
+                tasks.append((i, (str(p), str(o), settings, reading, selector(settings.method), embedder)))
         if on_start is not None:
             on_start(len(tasks), len(inputs.files) - len(tasks) + len(inputs.skipped))
         runner: Any = None

@@ -1,4 +1,10 @@
-"""What the commands share: option groups, Settings from the options, reading, progress."""
+"""What the commands share: option groups, Settings from the options, reading, progress.
+
+The option groups of the selectors and the embeddings are built from their declared tables
+(``Selector.options``, ``Embedding.options``: :class:`keyposes.options.Option` rows with a
+``flag``), never listed here: a new option, selector or embedding reaches ``--help``, extract,
+compare and batch without an edit in ``cli/``.
+"""
 
 from __future__ import annotations
 
@@ -12,24 +18,20 @@ from typing import Any
 from keyposes.budget import Budget
 from keyposes.clip import FEATURES
 from keyposes.comparison import DEFAULT_METHODS, method_names
-from keyposes.embedding import EMBEDDINGS, TSNE_DEFAULTS, embedding
+from keyposes.embedding import EMBEDDINGS, embedding
 from keyposes.embedding.progress import TsneProgress
 from keyposes.errors import SettingsError
 from keyposes.features import frames_used
 from keyposes.io import read_all
 from keyposes.metrics import MEASURES
 from keyposes.motion import Motion
+from keyposes.options import Option
 from keyposes.selection import SELECTORS
-from keyposes.selection.curves import KINDS
 from keyposes.settings import REBUILDS, Settings, check_frames, frame_range
 from keyposes.units import UNITS
 
 FILE_HELP = ("a BVH file, an .amc file (with its .asf beside it) or a C3D file; a folder stands for every such "
              "file under it (keyposes' own .rebuilt.bvh outputs left out)")
-EMBEDDING_OPTIONS = (
-    "perplexity", "learning_rate", "early_exaggeration", "early_exaggeration_iter", "max_iter", "n_jobs",
-    "stride", "max_frames",
-)
 
 
 def say(*parts: object) -> None:
@@ -134,34 +136,62 @@ def budget(args: argparse.Namespace) -> Budget:
     return Budget(n_keys=args.keys, key_rate=args.rate, max_error=args.max_error, measure=args.error_measure)
 
 
-def embedding_options(args: argparse.Namespace) -> dict[str, Any]:
-    opts = {k: getattr(args, k) for k in EMBEDDING_OPTIONS if getattr(args, k, None) is not None}
-    if getattr(args, "standardize", False):
-        opts["standardize"] = True
+def flagged(tables: Sequence[Sequence[Option]]) -> dict[str, Option]:
+    """``{flag: option}`` of the options with a command-line flag, each flag once; ``ValueError``
+    when two tables give one flag to options that differ in name or kind."""
+    out: dict[str, Option] = {}
+    for rows in tables:
+        for o in rows:
+            if o.flag is None:
+                continue
+            first = out.setdefault(o.flag, o)
+            if (first.name, first.cli_kind or first.kind) != (o.name, o.cli_kind or o.kind):
+                raise ValueError(f"{o.flag} is declared for two different options ({first.name}, {o.name})")
+    return out
+
+
+def selector_flags() -> dict[str, Option]:
+    """The flagged options of every selector (``{flag: option}``)."""
+    return flagged([e.options for e in SELECTORS.values()])
+
+
+def embedding_flags() -> dict[str, Option]:
+    """The flagged options of every embedding (``{flag: option}``)."""
+    return flagged([e.options for e in EMBEDDINGS.values()])
+
+
+def option_dests() -> tuple[str, ...]:
+    """The argparse destinations of every declared option (each option's name)."""
+    return tuple(dict.fromkeys(o.name for o in (*selector_flags().values(), *embedding_flags().values())))
+
+
+def _given(args: argparse.Namespace, flags: dict[str, Option]) -> dict[str, Any]:
+    """The options given on the command line, as the tables' values."""
+    opts: dict[str, Any] = {}
+    for flag, o in flags.items():
+        value = getattr(args, o.name, None)
+        if value is None or value is False:
+            continue
+        if o.from_cli is not None:
+            value = o.from_cli(value)
+        elif o.kind == "list":
+            value = tuple(check_list(value, o.choices, flag))
+        opts[o.name] = value
     return opts
+
+
+def embedding_options(args: argparse.Namespace) -> dict[str, Any]:
+    return _given(args, embedding_flags())
 
 
 def selector_options(args: argparse.Namespace) -> dict[str, Any]:
-    opts: dict[str, Any] = {}
-    if getattr(args, "kinds", None) is not None:
-        opts["kinds"] = tuple(check_list(args.kinds, KINDS, "--kinds"))
-    if getattr(args, "min_gap", None) is not None:
-        opts["min_gap"] = args.min_gap
-    if getattr(args, "objective", None) is not None:
-        opts["objective"] = args.objective
-    if getattr(args, "end_effectors", None) is not None:
-        opts["groups"] = {"end_effectors": args.end_effectors}
-    if getattr(args, "exclude", None):
-        opts["exclude"] = tuple(split(args.exclude))
-    if getattr(args, "max_segment", None) is not None:
-        opts["max_segment"] = args.max_segment
-    return opts
+    return _given(args, selector_flags())
 
 
 def settings(args: argparse.Namespace, **changes: Any) -> Settings:
     """The :class:`Settings` of an ``extract``-like command (checked before any file is read)."""
     values: dict[str, Any] = dict(
-        method=getattr(args, "method", "curves"), embedding=getattr(args, "embedding", "tsne"),
+        method=getattr(args, "method", Settings.method), embedding=getattr(args, "embedding", Settings.embedding),
         features=args.features, budget=budget(args), rebuild=args.rebuild,
         keep_reference_frame=args.keep_reference_frame, random_state=args.random_state,
         embedding_options=embedding_options(args), selector_options=selector_options(args),
@@ -176,7 +206,7 @@ def compare_settings(args: argparse.Namespace) -> dict[str, Any]:
     methods = check_list(args.methods, tuple(SELECTORS), "--methods")
     embeds = any("embedding" in SELECTORS[m].needs for m in methods)
     embeddings = check_list(args.embeddings, tuple(EMBEDDINGS), "--embeddings") if embeds else []
-    base = settings(args, method="curves", embedding=embeddings[0] if embeddings else "tsne")
+    base = settings(args, method=Settings.method, embedding=embeddings[0] if embeddings else Settings.embedding)
     b = base.budget
     if args.keys_from is not None:
         if any(v is not None for v in (b.n_keys, b.key_rate, b.max_error)):
@@ -200,7 +230,7 @@ def progress(args: argparse.Namespace, motion: Motion) -> TsneProgress | None:
         n_frames: int | None = hi - lo
     except ValueError:  # refused, in its own words, by the extraction itself
         n_frames = None
-    if n_frames is not None and embedding(getattr(args, "embedding", "tsne")).subsamples:
+    if n_frames is not None and embedding(getattr(args, "embedding", Settings.embedding)).subsamples:
         # the estimate and bar are about the frames t-SNE embeds, not the frames used
         from keyposes.embedding.subsample import frames_embedded
 
@@ -256,66 +286,63 @@ def add_common(p: argparse.ArgumentParser) -> None:
                         "(p99, mean, and most methods) a smaller count may also meet E")
     p.add_argument("--error-measure", default=d.budget.measure, choices=MEASURES,
                    help="the error --max-error limits (default: %(default)s)")
-    T = TSNE_DEFAULTS
-    t = p.add_argument_group("t-SNE settings (defaults: the reference MATLAB schedule the paper ran, "
-                             "see docs/method.md)")
-    t.add_argument("--perplexity", type=float, default=None, help=f"perplexity (default: {T['perplexity']:g})")
-    t.add_argument("--learning-rate", type=float, default=None,
-                   help=f"learning rate, openTSNE units (default: {T['learning_rate']:g}, MATLAB's 500)")
-    t.add_argument("--early-exaggeration", type=float, default=None,
-                   help=f"early exaggeration factor (default: {T['early_exaggeration']:g})")
-    t.add_argument("--early-exaggeration-iter", type=int, default=None,
-                   help=f"iterations of early exaggeration (default: {T['early_exaggeration_iter']})")
-    t.add_argument("--max-iter", type=int, default=None,
-                   help=f"iterations in all, early exaggeration included (default: {T['max_iter']})")
-    t.add_argument("--n-jobs", type=int, default=None,
-                   help="t-SNE threads, -1 for every core; the keys do not change with it (measured: neither does "
-                        f"the embedding, docs/method.md) (default: {T['n_jobs']})")
-    t.add_argument("--tsne-stride", dest="stride", type=int, default=None, metavar="K",
-                   help="long takes: run t-SNE on every K-th frame (and the last) and place the others by "
-                        "interpolation in time, about K times faster; keys measured against the full run in "
-                        f"docs/method.md, 'Long takes' (default: {T['stride']}, the full run)")
-    t.add_argument("--tsne-max-frames", dest="max_frames", type=int, default=None, metavar="N",
-                   help="long takes: the smallest --tsne-stride that gives t-SNE at most N frames (default: no "
-                        "limit)")
-    t.add_argument("--standardize", action="store_true",
-                   help="scale every feature column to unit variance before embedding (default: raw, as the paper)")
+    done: set[str] = set()
+    for entry in EMBEDDINGS.values():
+        title = f"{entry.label} settings" + (f" ({entry.summary})" if entry.summary else "")
+        _add_group(p, title, entry.options, done)
+
+
+def _default_text(o: Option) -> str:
+    if o.default is None:
+        return "none"
+    if isinstance(o.default, tuple):
+        return ",".join(map(str, o.default)) or "none"
+    return f"{o.default:g}" if isinstance(o.default, float) else str(o.default)
+
+
+def _add_group(p: argparse.ArgumentParser, title: str, rows: Sequence[Option], done: set[str]) -> None:
+    """One option group from a table: every option with a flag not already on the parser."""
+    rows = [o for o in rows if o.flag is not None and o.flag not in done]
+    if not rows:
+        return
+    g = p.add_argument_group(title)
+    for o in rows:
+        assert o.flag is not None
+        done.add(o.flag)
+        kind = o.cli_kind or o.kind
+        text = (o.flag_help or o.help).replace("%", "%%")
+        if kind == "bool":
+            g.add_argument(o.flag, dest=o.name, action="store_true", default=None, help=text)
+            continue
+        if kind == "list":
+            text += f", comma-separated: {', '.join(map(str, o.choices))}"
+        default = _default_text(o)
+        unit = f" {o.unit}" if o.unit and o.default is not None and kind == o.kind else ""
+        kw: dict[str, Any] = {"dest": o.name, "default": None, "metavar": o.metavar,
+                              "help": f"{text} (default: {default}{unit})"}
+        if kind == "choice":
+            kw["choices"] = o.choices
+        elif kind in ("float", "int"):
+            kw["type"] = {"float": float, "int": int}[kind]
+        g.add_argument(o.flag, **kw)
 
 
 def add_extract_options(p: argparse.ArgumentParser) -> None:
     d = Settings()
     p.add_argument("--method", default=d.method, choices=tuple(SELECTORS),
                    help="selection method (default: %(default)s, the paper's characteristic curves)")
-    p.add_argument("--embedding", default=d.embedding, choices=EMBEDDINGS,
+    p.add_argument("--embedding", default=d.embedding, choices=tuple(EMBEDDINGS),
                    help="embedding for the methods that embed the frames, e.g. curves (default: %(default)s)")
-    g = p.add_argument_group("optimal method (the exact optimum; docs/selectors.md)")
-    g.add_argument("--objective", default=None,
-                   choices=("sse", "max", "position_max", "position_sse"),
-                   help="what a count minimises: the channels' squared error (sse, the default) or worst "
-                        "error (max), or the joints' worst (position_max) or squared (position_sse) error "
-                        "in cm on the clip played back (slerped rotations)")
-    g.add_argument("--end-effectors", type=float, default=None, metavar="CM",
-                   help="with a cm budget or a position objective: another budget in cm for the hands, "
-                        "fingers, feet and head (e.g. --max-error 1 --end-effectors 3)")
-    g.add_argument("--exclude", default=None, metavar="NAMES",
-                   help="with a cm budget or a position objective: joint groups (spine_head, arms, hands, "
-                        "fingers, legs, feet, end_effectors) or joint names left out, comma-separated "
-                        "(e.g. fingers: CMU's finger and thumb joints)")
-    g.add_argument("--max-segment", type=int, default=None, metavar="FRAMES",
-                   help="longest gap between keys the count programmes consider (faster on long clips; "
-                        "the result says for which counts it is still exact)")
-    p.add_argument("--kinds", default=None,
-                   help=f"candidate kinds of the curves method, comma-separated: {', '.join(KINDS)} "
-                        "(default: all three)")
-    p.add_argument("--min-gap", type=float, default=None, metavar="SECONDS",
-                   help="candidates of the curves method closer than this are fused, seconds (default: 0.15)")
+    done: set[str] = set()
+    for name, entry in SELECTORS.items():
+        _add_group(p, f"{name} method" + (f" ({entry.summary})" if entry.summary else ""), entry.options, done)
     add_common(p)
 
 
 def add_methods(p: argparse.ArgumentParser, *, what: str = "methods to compare") -> None:
     p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
                    help=f"{what}, comma-separated (default: %(default)s)")
-    p.add_argument("--embeddings", default="tsne",
+    p.add_argument("--embeddings", default=Settings.embedding,
                    help=f"embeddings for the methods that embed, comma-separated: {', '.join(EMBEDDINGS)} "
                         "(default: %(default)s)")
     p.add_argument("--keys-from", default=None, metavar="METHOD",

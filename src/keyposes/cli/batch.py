@@ -24,12 +24,11 @@ from keyposes.settings import Settings
 if TYPE_CHECKING:
     from keyposes.batch.records import Record
 
-#: The options that make a run's settings and reading options, with their real defaults
-#: (argparse is told to leave them out when not given, so a given one can override --config).
-_SETTING_DESTS = (
-    "method", "embedding", "kinds", "min_gap", "features", "rebuild", "random_state", "keep_reference_frame",
-    "keys", "rate", "max_error", "error_measure", "standardize", *o.EMBEDDING_OPTIONS,
-)
+#: The options that make a run's settings (with every selector's and embedding's declared
+#: options, :func:`_setting_dests`) and its reading options; argparse is told to leave them out
+#: when not given, so that a given one can override --config, and their real defaults are kept.
+_SETTINGS = ("method", "embedding", "features", "rebuild", "random_state", "keep_reference_frame",
+             "keys", "rate", "max_error", "error_measure")
 _READING_DESTS = ("length_unit", "asf", "allow_truncated")
 _BUDGET = {"keys": "n_keys", "rate": "key_rate", "max_error": "max_error"}
 _DEFAULTS: dict[str, Any] = {}
@@ -57,9 +56,12 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="seconds a clip may take on a local worker before it is killed and recorded as a time-out")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     o.add_extract_options(p)
+    dests = (*_SETTINGS, *o.option_dests(), *_READING_DESTS)
     for action in p._actions:
-        if action.dest in _SETTING_DESTS + _READING_DESTS:
+        if action.dest in dests:
             _DEFAULTS[action.dest] = action.default
+            if action.help and "%(default)s" in action.help:  # argparse cannot show a suppressed default
+                action.help = action.help.replace("%(default)s", str(action.default))
             action.default = argparse.SUPPRESS
     p.set_defaults(func=run)
 

@@ -16,6 +16,10 @@ in :data:`EMBEDDINGS`.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from contextvars import ContextVar
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -28,8 +32,8 @@ from keyposes.embedding.subsample import SUBSAMPLE_OPTIONS, tsne_stride
 from keyposes.errors import SettingsError
 
 __all__ = [
-    "EMBEDDINGS", "ISOMAP_DEFAULTS", "LABELS", "PCA_DEFAULTS", "TSNE_DEFAULTS", "Embedding", "Progress",
-    "embed", "embedding", "embedding_params", "min_frames", "tsne_stride",
+    "BUILT_IN", "EMBEDDINGS", "ISOMAP_DEFAULTS", "LABELS", "PCA_DEFAULTS", "TSNE_DEFAULTS", "Embedding", "Progress",
+    "embed", "embedding", "embedding_params", "min_frames", "tsne_stride", "using",
 ]
 
 #: The embeddings, by name; the first is the default (the paper's).
@@ -38,12 +42,33 @@ EMBEDDINGS: dict[str, Embedding] = {
     "pca": _classic.PCA,
     "isomap": _classic.ISOMAP,
 }
+#: The registry as the package ships it (a worker process starts with these).
+BUILT_IN: Mapping[str, Embedding] = MappingProxyType(dict(EMBEDDINGS))
 #: The names people read, by embedding.
 LABELS = {name: e.label for name, e in EMBEDDINGS.items()}
 
 
+#: Entries that answer for their names before :data:`EMBEDDINGS`, in this context only (:func:`using`).
+_USING: ContextVar[Mapping[str, Embedding]] = ContextVar("keyposes_embeddings_using", default=MappingProxyType({}))
+
+
+@contextmanager
+def using(entries: Mapping[str, Embedding]) -> Iterator[None]:
+    """While the block runs, ``entries`` answer for their names (before :data:`EMBEDDINGS`), in
+    this thread or task only; the registry itself is never changed (how a batch worker runs an
+    embedding its parent registered at run time)."""
+    token = _USING.set(MappingProxyType({**_USING.get(), **entries}))
+    try:
+        yield
+    finally:
+        _USING.reset(token)
+
+
 def embedding(method: str) -> Embedding:
     """The registry entry of ``method``, or a ``SettingsError`` listing the choices."""
+    entry = _USING.get().get(method)
+    if entry is not None:
+        return entry
     try:
         return EMBEDDINGS[method]
     except KeyError:

@@ -14,39 +14,44 @@ import numpy as np
 
 from keyposes.embedding._protocol import Embedding, Progress, integer
 from keyposes.errors import SettingsError
+from keyposes.options import Option
 
-__all__ = ["ISOMAP", "ISOMAP_DEFAULTS", "PCA", "PCA_DEFAULTS", "check_isomap"]
+__all__ = ["ISOMAP", "ISOMAP_DEFAULTS", "ISOMAP_OPTIONS", "PCA", "PCA_DEFAULTS", "PCA_OPTIONS", "check_isomap"]
 
-#: Defaults of ``embed(X, "pca")``.
-PCA_DEFAULTS: dict[str, Any] = {"standardize": False}
+#: The options of ``embed(X, "pca")``.
+PCA_OPTIONS = (
+    Option("standardize", "bool", False, "scale every feature column to unit variance before embedding "
+           "(default: raw, as the paper)"),
+)
+PCA_DEFAULTS: dict[str, Any] = {o.name: o.default for o in PCA_OPTIONS}
 
-#: Defaults of ``embed(X, "isomap")``. ``max_fit_frames``: Isomap's geodesic distances
+#: The options of ``embed(X, "isomap")``. ``max_fit_frames``: Isomap's geodesic distances
 #: come from one Dijkstra search per fitted frame, O(n^2 log n) time and several dense
 #: (n x n) float64 matrices (200 MB each at 5000 frames): 4.4 s for the 4592 frames of
 #: CMU 13_29. Longer clips than ``max_fit_frames`` are fitted on every k-th frame (at most
 #: ``max_fit_frames``; at 120 fps a stride of 2 or 3 still samples the motion at 40-60 Hz)
 #: and the remaining frames are placed with ``Isomap.transform`` (geodesics through their
 #: fitted neighbours), which keeps a long clip's Isomap run near a second.
-ISOMAP_DEFAULTS: dict[str, Any] = {
-    "n_neighbors": 10,
-    "max_fit_frames": 2000,
-    "standardize": False,
-    "n_jobs": None,
-}
+ISOMAP_OPTIONS = (
+    Option("n_neighbors", "int", 10, "neighbours of each frame in the graph", low=1),
+    Option("max_fit_frames", "int", 2000, "longer clips are fitted on every k-th frame (at most this many) and "
+           "the rest placed by Isomap.transform; at least n_neighbors + 2", unit="frames", none=True),
+    Option("standardize", "bool", False, "scale every feature column to unit variance before embedding "
+           "(default: raw, as the paper)"),
+    Option("n_jobs", "int", None, "processes of the neighbour search, -1 for every core", none=True, refuse=(0,),
+           rule="not be 0: give the number of processes, -1 for all cores, or None"),
+)
+ISOMAP_DEFAULTS: dict[str, Any] = {o.name: o.default for o in ISOMAP_OPTIONS}
 
 
 def check_isomap(s: dict[str, Any]) -> None:
-    """Refuse Isomap settings that cannot work, naming the option and the rule."""
-    n_neighbors = integer(s, "n_neighbors")
-    if n_neighbors < 1:
-        raise SettingsError(f"n_neighbors must be at least 1, got {s['n_neighbors']!r}")
+    """The rule that ties Isomap's options together (each one's own range is in the table)."""
+    n_neighbors = int(float(s["n_neighbors"]))
     if s["max_fit_frames"] is None or integer(s, "max_fit_frames") < n_neighbors + 2:
         raise SettingsError(
             f"max_fit_frames must be a whole number of at least n_neighbors + 2 "
             f"({n_neighbors + 2}), got {s['max_fit_frames']!r}"
         )
-    if s["n_jobs"] is not None and integer(s, "n_jobs") == 0:
-        raise SettingsError("n_jobs must not be 0: give the number of processes, -1 for all cores, or None")
 
 
 def _pca(X: np.ndarray, n_components: int, random_state: int | None = None,
@@ -119,7 +124,7 @@ def _isomap(X: np.ndarray, n_components: int, random_state: int | None = None, p
     return Y
 
 
-PCA = Embedding(_pca, PCA_DEFAULTS, "PCA", libraries=("scipy.linalg",))
-ISOMAP = Embedding(_isomap, ISOMAP_DEFAULTS, "Isomap", check=check_isomap,
+PCA = Embedding(_pca, PCA_OPTIONS, "PCA", libraries=("scipy.linalg",))
+ISOMAP = Embedding(_isomap, ISOMAP_OPTIONS, "Isomap", check=check_isomap,
                    frames_note=" (its own bound: max_fit_frames)",
                    libraries=("scipy.linalg", "sklearn.decomposition", "sklearn.manifold"))

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from keyposes.errors import SettingsError
+from keyposes.options import Option, check, table
 
 __all__ = ["Embedding", "Progress", "check_frames", "check_size", "integer", "merged", "number", "run"]
 
@@ -33,14 +34,17 @@ class Embedding:
         frames already checked (and standardised when asked), inside the one-thread BLAS limit.
         ``settings`` are the defaults with the options given, less :data:`SUBSAMPLE_OPTIONS`
         and ``standardize``.
-    defaults : mapping
-        Every option and its default (``standardize`` included); recorded beside results.
+    options : tuple of Option
+        Its options, declared (:class:`keyposes.options.Option`: type, range or choices, default,
+        unit, help, CLI flag; ``standardize`` included), checked by :func:`keyposes.options.check`;
+        the CLI's option groups and ``docs/options.md`` are made from them.
     label : str
         The name people read (``"t-SNE"``).
     check : callable, optional
-        ``check(settings)`` raises ``SettingsError`` for a value that cannot work.
+        ``check(settings)`` raises ``SettingsError`` for values that cannot work together (what
+        one row of the table cannot say).
     extra_options : tuple of str
-        Options taken beyond ``defaults`` (with no recorded default).
+        Options left out of :attr:`defaults` (given or not, they are not recorded as set).
     record : callable, optional
         ``record(settings) -> settings`` made JSON-ready (e.g. an array recorded as ``"array"``).
     reports_progress : bool
@@ -55,10 +59,12 @@ class Embedding:
         The modules it computes with, imported before BLAS is limited to one thread.
     frames_note : str
         Said when a subsampling option is given to it (e.g. its own bound on the frames).
+    summary : str
+        A few words for the title of its option group in ``--help``.
     """
 
     run: Callable[..., np.ndarray]
-    defaults: Mapping[str, Any]
+    options: tuple[Option, ...]
     label: str
     check: Callable[[dict[str, Any]], None] | None = None
     extra_options: tuple[str, ...] = ()
@@ -69,6 +75,15 @@ class Embedding:
     min_frames: int = 0
     libraries: tuple[str, ...] = ()
     frames_note: str = ""
+    summary: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "options", table(self.options))
+
+    @property
+    def defaults(self) -> dict[str, Any]:
+        """Every option and its default, but :attr:`extra_options`: what is recorded beside results."""
+        return {o.name: o.default for o in self.options if o.name not in self.extra_options}
 
 
 def number(settings: Mapping[str, Any], name: str) -> float:
@@ -92,11 +107,12 @@ def integer(settings: Mapping[str, Any], name: str) -> int:
 def merged(entry: Embedding, name: str, options: Mapping[str, Any]) -> dict[str, Any]:
     """The defaults of ``entry`` with ``options``, checked (``SettingsError`` for an unknown
     option or a value that cannot work)."""
-    allowed = set(entry.defaults) | set(entry.extra_options)
+    allowed = {o.name for o in entry.options}
     unknown = sorted(set(options) - allowed)
     if unknown:
         raise SettingsError(f"unknown option(s) {', '.join(unknown)} for {name!r}; known: {', '.join(sorted(allowed))}")
     settings = {**entry.defaults, **options}
+    check(entry.options, settings, owner=f"embedding {name!r}")
     if entry.check is not None:
         entry.check(settings)
     return settings
@@ -129,7 +145,7 @@ def run(entry: Embedding, X: np.ndarray, n_components: int, random_state: int | 
     """``entry.run`` on checked frames: standardised if asked, BLAS on one thread, each column
     re-centred to mean 0. ``skip``: options of ``settings`` that are not the back end's."""
     settings = {k: v for k, v in settings.items() if k not in skip}
-    if settings.pop("standardize"):
+    if settings.pop("standardize", False):
         X = _standardize(X)
     # BLAS on one thread: a multi-threaded SVD or product sums in another order, and t-SNE
     # amplifies the last bits into other keys. With it, an embedding is the same in this

@@ -15,12 +15,19 @@ from typing import Any
 
 import numpy as np
 
-from keyposes.embedding._protocol import Embedding, Progress, integer, number
+from keyposes.embedding._protocol import Embedding, Progress
 from keyposes.errors import SettingsError
+from keyposes.options import Option
 
-__all__ = ["MIN_FRAMES", "TSNE", "TSNE_DEFAULTS", "TSNE_THREADS_MIN_FRAMES", "check", "run", "tsne_threads"]
+__all__ = ["MIN_FRAMES", "OPTIONS", "TSNE", "TSNE_DEFAULTS", "TSNE_THREADS_MIN_FRAMES", "check", "run", "tsne_threads"]
 
-#: The paper-faithful t-SNE settings (openTSNE units), the defaults of ``embed(X, "tsne")``.
+# t-SNE below this many frames is not meaningful: the perplexity is lowered to
+# (n_frames - 1) / 3 on short clips, which at 4 frames is 1 (each frame's affinities all on
+# its single nearest neighbour); 5 frames give perplexity 4/3.
+MIN_FRAMES = 5
+
+#: The paper-faithful t-SNE settings (openTSNE units), the defaults of ``embed(X, "tsne")``,
+#: declared as a table (:class:`keyposes.options.Option`).
 #:
 #: ``perplexity`` 30 and 3 output dimensions are the paper's. The optimiser schedule is the
 #: reference MATLAB code's (``tsne_p.m``): early exaggeration x4 for the first 100 iterations,
@@ -32,32 +39,53 @@ __all__ = ["MIN_FRAMES", "TSNE", "TSNE_DEFAULTS", "TSNE_THREADS_MIN_FRAMES", "ch
 #: initialisation (MATLAB draws N(0, 1e-4) at random; openTSNE's PCA start is scaled to the
 #: same standard deviation 1e-4), Barnes-Hut gradients with ``theta`` 0.5 (MATLAB is exact,
 #: O(N^2): 440 s on 13_29) and exact nearest neighbours for the sparse affinities.
-TSNE_DEFAULTS: dict[str, Any] = {
-    "perplexity": 30.0,
-    "initial_dims": 30,
-    "early_exaggeration": 4.0,
-    "early_exaggeration_iter": 100,
-    "initial_momentum": 0.5,
-    "final_momentum": 0.8,
-    "momentum_switch_iter": 250,
-    "max_iter": 1000,
-    "learning_rate": 2000.0,
-    "min_gain": 0.01,
-    "theta": 0.5,
-    "neighbors": "exact",
-    # None: every core from TSNE_THREADS_MIN_FRAMES frames, one thread below (see _tsne_threads).
+OPTIONS = (
+    Option("perplexity", "float", 30.0, "perplexity (the paper's)", low=0, closed="neither", flag="--perplexity"),
+    Option("initial_dims", "int", 30, "PCA pre-reduction to this many dimensions (None: none)", low=1, none=True,
+           what="the PCA pre-reduction", rule="at least 1, or None for none"),
+    Option("early_exaggeration", "float", 4.0, "early exaggeration factor", low=0, closed="neither",
+           flag="--early-exaggeration"),
+    Option("early_exaggeration_iter", "int", 100, "iterations of early exaggeration", low=0,
+           what="iterations of early exaggeration", flag="--early-exaggeration-iter"),
+    Option("initial_momentum", "float", 0.5, "momentum until momentum_switch_iter", low=0, high=1, closed="left"),
+    Option("final_momentum", "float", 0.8, "momentum from momentum_switch_iter on", low=0, high=1, closed="left"),
+    Option("momentum_switch_iter", "int", 250, "the iteration the momentum switches at", low=0),
+    Option("max_iter", "int", 1000, "iterations in all, early exaggeration included", low=0,
+           what="total iterations", flag="--max-iter"),
+    Option("learning_rate", "float", 2000.0, "learning rate, openTSNE units (MATLAB's 500), or 'auto' "
+           "(openTSNE's n_frames / exaggeration)", low=0, closed="neither", choices=("auto",),
+           rule="a positive number or 'auto'", flag="--learning-rate"),
+    Option("min_gain", "float", 0.01, "the smallest adaptive gain", low=0, high=1, closed="left"),
+    Option("theta", "float", 0.5, "Barnes-Hut accuracy (0: exact gradients)", low=0, what="Barnes-Hut accuracy"),
+    Option("neighbors", "any", "exact", "nearest neighbours of the affinities: exact, or openTSNE's annoy, "
+           "pynndescent or auto"),
+    # None: every core from TSNE_THREADS_MIN_FRAMES frames, one thread below (see tsne_threads).
     # The number of threads changes nothing in the result: measured, the same embedding to the
     # bit with 1 and 2 threads (tests/embedding/test_tsne_threads.py; the sample walk and 13_29, docs/method.md)
-    "n_jobs": None,
-    "standardize": False,
-    "progress_every": 50,
+    Option("n_jobs", "int", None, "t-SNE threads, -1 for every core (none: every core from 2,000 frames, one "
+           "below); the keys do not change with it (measured: neither does the embedding, docs/method.md)",
+           none=True, refuse=(0,), rule="not be 0: give the number of threads, -1 for all cores, or None",
+           flag="--n-jobs"),
+    Option("standardize", "bool", False, "scale every feature column to unit variance before embedding "
+           "(default: raw, as the paper)", flag="--standardize"),
+    Option("progress_every", "int", 50, "iterations between progress reports", low=1),
     # Long takes (docs/method.md, "Long takes"): run t-SNE on every ``stride``-th frame (and the
     # last) and place the others by interpolation in time (keyposes.embedding.subsample); 1 is the
     # full run. ``max_frames`` instead chooses the smallest stride that embeds at most that many
     # frames (subsample.stride_for); None: no limit.
-    "stride": 1,
-    "max_frames": None,
-}
+    Option("stride", "int", 1, "long takes: run t-SNE on every K-th frame (and the last) and place the others "
+           "by interpolation in time, about K times faster; keys measured against the full run in "
+           "docs/method.md, 'Long takes' (1: the full run)", low=1, strict=True, what="t-SNE on every k-th frame",
+           rule="a whole number of at least 1", flag="--tsne-stride", metavar="K"),
+    Option("max_frames", "int", None, "long takes: the smallest --tsne-stride that gives t-SNE at most N frames "
+           "(none: no limit)", low=MIN_FRAMES, none=True, strict=True, what="the most frames t-SNE embeds",
+           rule=f"a whole number of at least {MIN_FRAMES}", flag="--tsne-max-frames", metavar="N"),
+    Option("initialization", "any", "pca", "the start: 'pca' (default), 'random', or an array of shape "
+           "(n_frames, n_components)"),
+)
+#: The settings recorded beside results: every option but ``initialization`` (an array is not
+#: recorded; :func:`record` says which start was used).
+TSNE_DEFAULTS: dict[str, Any] = {o.name: o.default for o in OPTIONS if o.name != "initialization"}
 
 #: From this many frames the default t-SNE uses every core; below it, one thread. The
 #: per-iteration work of a short clip is too small to share out, and on a busy 2-core machine
@@ -74,66 +102,18 @@ def tsne_threads(n_jobs: int | None, n_frames: int) -> int:
     return -1 if n_frames >= TSNE_THREADS_MIN_FRAMES else 1
 
 
-# t-SNE below this many frames is not meaningful: the perplexity is lowered to
-# (n_frames - 1) / 3 on short clips, which at 4 frames is 1 (each frame's affinities all on
-# its single nearest neighbour); 5 frames give perplexity 4/3.
-MIN_FRAMES = 5
 
 
 def check(s: dict[str, Any]) -> None:
-    """Refuse t-SNE settings that cannot work, naming the option and the rule."""
-    perplexity = number(s, "perplexity")
-    if not perplexity > 0 or not np.isfinite(perplexity):
-        raise SettingsError(f"perplexity must be positive, got {s['perplexity']!r}")
-    if s["initial_dims"] is not None and not integer(s, "initial_dims") >= 1:
-        raise SettingsError(
-            f"initial_dims (the PCA pre-reduction) must be at least 1, or None for none; "
-            f"got {s['initial_dims']!r}"
-        )
-    exaggeration = number(s, "early_exaggeration")
-    if not exaggeration > 0 or not np.isfinite(exaggeration):
-        raise SettingsError(f"early_exaggeration must be positive, got {s['early_exaggeration']!r}")
-    early, total = integer(s, "early_exaggeration_iter"), integer(s, "max_iter")
-    if early < 0:
-        raise SettingsError(
-            f"early_exaggeration_iter (iterations of early exaggeration) must be 0 or more, got {early}"
-        )
-    if total < 0:
-        raise SettingsError(f"max_iter (total iterations) must be 0 or more, got {total}")
+    """The rules that tie t-SNE options together (each option's own range is in :data:`OPTIONS`)."""
+    early, total = int(float(s["early_exaggeration_iter"])), int(float(s["max_iter"]))
     if total < early:
         raise SettingsError(
             f"max_iter (total iterations, {total}) must be at least early_exaggeration_iter "
             f"({early}): the early-exaggeration iterations count towards the total"
         )
-    if integer(s, "momentum_switch_iter") < 0:
-        raise SettingsError(f"momentum_switch_iter must be 0 or more, got {s['momentum_switch_iter']!r}")
-    for name in ("initial_momentum", "final_momentum"):
-        if not 0 <= number(s, name) < 1:
-            raise SettingsError(f"{name} must be in [0, 1), got {s[name]!r}")
-    if s["learning_rate"] != "auto":
-        if isinstance(s["learning_rate"], str):
-            raise SettingsError(f"learning_rate must be a positive number or 'auto', got {s['learning_rate']!r}")
-        rate = number(s, "learning_rate")
-        if not rate > 0 or not np.isfinite(rate):
-            raise SettingsError(f"learning_rate must be a positive number or 'auto', got {s['learning_rate']!r}")
-    if not 0 <= number(s, "min_gain") < 1:
-        raise SettingsError(f"min_gain must be in [0, 1), got {s['min_gain']!r}")
-    theta = number(s, "theta")
-    if not theta >= 0 or not np.isfinite(theta):
-        raise SettingsError(f"theta (Barnes-Hut accuracy) must be 0 or more, got {s['theta']!r}")
-    if s["n_jobs"] is not None and integer(s, "n_jobs") == 0:
-        raise SettingsError("n_jobs must not be 0: give the number of threads, -1 for all cores, or None")
-    if integer(s, "progress_every") < 1:
-        raise SettingsError(f"progress_every must be at least 1, got {s['progress_every']!r}")
-    if isinstance(s["stride"], bool) or integer(s, "stride") < 1:
-        raise SettingsError(f"stride (t-SNE on every k-th frame) must be a whole number of at least 1, "
-                            f"got {s['stride']!r}")
-    if s["max_frames"] is not None:
-        if isinstance(s["max_frames"], bool) or integer(s, "max_frames") < MIN_FRAMES:
-            raise SettingsError(f"max_frames (the most frames t-SNE embeds) must be a whole number of at least "
-                                f"{MIN_FRAMES}, got {s['max_frames']!r}")
-        if integer(s, "stride") != 1:
-            raise SettingsError("give stride or max_frames (which chooses the stride), not both")
+    if s["max_frames"] is not None and s["stride"] != 1:
+        raise SettingsError("give stride or max_frames (which chooses the stride), not both")
 
 
 def run(
@@ -277,6 +257,7 @@ def record(settings: dict[str, Any]) -> dict[str, Any]:
     return {**settings, "initialization": init if isinstance(init, str) else "array"}
 
 
-TSNE = Embedding(run, TSNE_DEFAULTS, "t-SNE", check=check, extra_options=("initialization",), record=record,
+TSNE = Embedding(run, OPTIONS, "t-SNE", check=check, extra_options=("initialization",), record=record,
                  reports_progress=True, threads_option="n_jobs", subsamples=True, min_frames=MIN_FRAMES,
-                 libraries=("scipy.linalg", "sklearn.decomposition", "sklearn.manifold", "openTSNE"))
+                 libraries=("scipy.linalg", "sklearn.decomposition", "sklearn.manifold", "openTSNE"),
+                 summary="defaults: the reference MATLAB schedule the paper ran, see docs/method.md")

@@ -418,7 +418,7 @@ def _read_amc(path, asf: AsfSkeleton):
     frame_lines: list[int] = []
     numbers: list[int] = []
     current: dict | None = None
-    frame_line = None
+    frame_line = 0  # the line of the frame number being read (set before any frame is closed)
 
     def close():
         if current is not None:

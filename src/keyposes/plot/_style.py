@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from keyposes.embedding import LABELS
+from keyposes.embedding import EMBEDDINGS
 from keyposes.errors import MissingExtraError
 
 SAVE_FORMATS = (".png", ".svg", ".pdf")
@@ -190,7 +190,8 @@ def _describe(ex) -> str:
 
 
 def _embedding_label(name) -> str:
-    return LABELS.get(name or "", name or "embedding")
+    entry = EMBEDDINGS.get(name or "")
+    return entry.label if entry is not None else (name or "embedding")
 
 
 def _keys(ex) -> np.ndarray:

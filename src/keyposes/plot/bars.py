@@ -66,16 +66,18 @@ def plot_compression(comparisons, *, ax=None, fig=None):
     """
     items = _as_list(comparisons)
     ax = _target_axes(ax, fig, (max(6.0, 1.6 + 1.6 * len(items)), 4.2))
-    clips, values, methods = [], [], {}
+    clips: list = []
+    values: list = []
+    seen: dict[str, None] = {}
     for item in items:
         clip, results = _results_of(item)
         clips.append(clip)
         row = {}
         for name, res in results.items():
-            methods.setdefault(name, None)
+            seen.setdefault(name, None)
             row[name] = 100.0 * res.result.compression_ratio
         values.append(row)
-    methods = list(methods)
+    methods = list(seen)
     _grouped_bars(ax, clips, methods, values, _method_colors(methods), lambda v: f"{v:.1f}%")
     ax.set_xlabel("clip")
     ax.set_ylabel("key frames / frames used (%)")

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from keyposes.budget import Budget, check_n_keys, n_keys_for_rate
 from keyposes.clip import Clip
 from keyposes.errors import SettingsError
+from keyposes.options import check
 from keyposes.selection import curves, greedy, optimal, quaternion, saliency, uniform
 from keyposes.selection._protocol import INPUTS, Inputs, Selector
 from keyposes.selection.fewest import fewest_keys
@@ -108,13 +109,16 @@ def method_key(method: str, embedding: str | None = None) -> str:
 
 
 def check_options(method: str, options: Mapping[str, Any]) -> None:
-    """Refuse options ``method`` does not take, or values it cannot use (``SettingsError``)."""
+    """Refuse options ``method`` does not take, or values it cannot use (``SettingsError``): each
+    value against the selector's table (:func:`keyposes.options.check`), then the rules that tie
+    values together (``Selector.check_options``)."""
     entry = selector(method)
-    unknown = sorted(k for k in options if k not in entry.options)
+    unknown = sorted(k for k in options if k not in entry.option_names)
     if unknown:
-        owners = sorted({m for m, e in SELECTORS.items() for k in unknown if k in e.options})
+        owners = sorted({m for m, e in SELECTORS.items() for k in unknown if k in e.option_names})
         where = f" (it belongs to {', '.join(owners)})" if owners else ""
         raise SettingsError(f"method {method!r} takes no option {', '.join(unknown)}{where}")
+    check(entry.options, options, owner=f"method {method!r}")
     if entry.check_options is not None:
         entry.check_options(options)
 

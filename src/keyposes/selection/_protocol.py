@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from keyposes.motion import Skeleton
+from keyposes.options import Option, table
 
 __all__ = ["INPUTS", "Inputs", "Selector"]
 
@@ -73,10 +74,16 @@ class Selector:
     uses : tuple of str
         Which of :data:`INPUTS` it reads when the clip has them (e.g. joint rotations for a
         position-space objective), ``None`` otherwise.
-    options : tuple of str
-        The option names ``select`` accepts (checked once, in ``Settings``).
+    options : tuple of Option
+        The options ``select`` accepts, declared (:class:`keyposes.options.Option`: type, range
+        or choices, default, unit, help, CLI flag); checked once, in ``Settings``, by
+        :func:`keyposes.options.check`; the CLI's option groups and ``docs/options.md`` are made
+        from them. A bare name is an option with no declared type or flag.
     check_options : callable, optional
-        ``check_options(options)`` raises ``SettingsError`` for a value that cannot work.
+        ``check_options(options)`` raises ``SettingsError`` for values that cannot work together
+        (what one row of the table cannot say).
+    summary : str
+        A few words on the method, the title of its option group in ``--help``.
     own_count : bool
         ``select`` may be called with ``n_keys=None`` and then chooses its own count.
     by_count : callable, optional
@@ -91,13 +98,19 @@ class Selector:
     select: Callable[..., Keys]
     needs: tuple[str, ...] = ()
     uses: tuple[str, ...] = ()
-    options: tuple[str, ...] = ()
+    options: tuple[Option, ...] = ()
     check_options: Callable[[Mapping[str, Any]], None] | None = None
     own_count: bool = False
     by_count: Callable[..., Callable[[int], Keys]] | None = None
     fewest: Callable[..., Keys | None] | None = None
+    summary: str = ""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "options", table(self.options))
         unknown = [n for n in self.needs + self.uses if n not in INPUTS]
         if unknown:
             raise ValueError(f"unknown selector input(s) {', '.join(unknown)}; choose from {', '.join(INPUTS)}")
+
+    @property
+    def option_names(self) -> tuple[str, ...]:
+        return tuple(o.name for o in self.options)

@@ -14,6 +14,7 @@ import numpy as np
 
 from keyposes.budget import check_n_keys
 from keyposes.errors import SettingsError
+from keyposes.options import Option
 from keyposes.selection._common import fill_longest_gaps
 from keyposes.selection._protocol import Inputs, Selector
 
@@ -341,14 +342,15 @@ def _select(x: Inputs, n_keys: int | None, /, **options) -> np.ndarray:
     return select_from_embedding(x.embedding, n_keys=n_keys, fps=x.fps, **options)
 
 
-def _check_options(options) -> None:
-    if "kinds" in options and not _check_kinds(options["kinds"]):
-        raise SettingsError(f"kinds needs at least one of: {', '.join(KINDS)}")
-    if "min_gap" in options:
-        gap = options["min_gap"]
-        if isinstance(gap, bool) or not isinstance(gap, (int, float)) or not gap >= 0:
-            raise SettingsError(f"min_gap must be zero or more seconds, got {gap!r}")
+#: The options of the curves method.
+OPTIONS = (
+    Option("kinds", "list", KINDS, "candidate kinds of the curves", choices=KINDS, what="candidate kind(s)",
+           flag="--kinds", metavar="KINDS"),
+    Option("min_gap", "float", DEFAULT_MIN_GAP, "candidates closer than this are fused, the more prominent kept",
+           unit="s", low=0, rule="zero or more seconds", strict=True, flag="--min-gap", metavar="SECONDS"),
+    Option("smoothing", "float", DEFAULT_SMOOTHING, "standard deviation of the Gaussian smoothing the curves "
+           "(None or 0: none)", unit="s", low=0, none=True, rule="zero or more seconds"),
+)
 
-
-SELECTOR = Selector(_select, needs=("embedding",), options=("kinds", "min_gap", "smoothing"),
-                    check_options=_check_options, own_count=True)
+SELECTOR = Selector(_select, needs=("embedding",), options=OPTIONS, own_count=True,
+                    summary="the paper's characteristic curves")

@@ -14,6 +14,7 @@ import numpy as np
 
 from keyposes.budget import check_n_keys
 from keyposes.errors import SettingsError
+from keyposes.options import Option
 from keyposes.selection._protocol import Inputs, Selector
 
 __all__ = ["SELECTOR", "frame_distance", "joint_weights", "quaternion_keys", "threshold_keys"]
@@ -172,5 +173,15 @@ def _select(x: Inputs, n_keys: int, /, *, parents=None, **options) -> np.ndarray
     return quaternion_keys(_unit(x.quaternions), x.positions[:, 0, :], n_keys, parents=parents, **options)
 
 
-SELECTOR = Selector(_select, needs=("quaternions", "positions"),
-                    options=("weights", "parents", "falloff", "translation_weight", "n_iter"))
+#: The options of the quaternion-distance method (see :func:`quaternion_keys`).
+OPTIONS = (
+    Option("weights", "any", None, "per-joint weights: 1 each (default), 'hierarchy', or one number per joint"),
+    Option("parents", "any", None, "the parent array for 'hierarchy' (default: the skeleton's)"),
+    Option("falloff", "float", 0.5, "weight ratio from a joint to its children, for 'hierarchy'"),
+    Option("translation_weight", "float", 0.0, "radians per cm of root displacement added to the distance",
+           unit="rad/cm", low=0),
+    Option("n_iter", "int", 64, "bisection steps of the threshold", low=0),
+)
+
+SELECTOR = Selector(_select, needs=("quaternions", "positions"), options=OPTIONS,
+                    summary="quaternion distance (Shen, Sun & Pan 2004)")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from keyposes.budget import check_n_keys
+from keyposes.options import Option
 from keyposes.selection._common import fill_longest_gaps
 from keyposes.selection._protocol import Inputs, Selector
 
@@ -155,4 +156,14 @@ def _select(x: Inputs, n_keys: int, /, **options) -> np.ndarray:
     return saliency_keys(x.positions, n_keys, fps=x.fps, **options)
 
 
-SELECTOR = Selector(_select, needs=("positions",), options=("base_scale", "joints", "min_gap", "min_speed"))
+#: The options of the saliency method (checked where it runs: see :func:`frame_saliency`).
+OPTIONS = (
+    Option("base_scale", "float", None, "the smallest Gaussian scale, e (default: fps / 30)", unit="frames",
+           low=0, closed="neither", none=True),
+    Option("joints", "any", None, "the joints whose trajectories count (default: all)"),
+    Option("min_gap", "int", None, "peaks closer than this are fused (default: round(2 e))", unit="frames", low=1,
+           none=True),
+    Option("min_speed", "float", 5.0, "below this speed a frame's curvature is 0", unit="cm/s", low=0),
+)
+
+SELECTOR = Selector(_select, needs=("positions",), options=OPTIONS, summary="multiscale curve saliency")

@@ -24,10 +24,11 @@ import warnings
 import numpy as np
 
 from keyposes.errors import CapNotCertifiedWarning, SettingsError
+from keyposes.options import Option
 from keyposes.selection._protocol import Inputs, Selector
-from keyposes.selection.optimal._common import CHANNEL_OBJECTIVES, segment_cap
+from keyposes.selection.optimal._common import CHANNEL_OBJECTIVES, NORMS
 
-__all__ = ["CHANNEL_OBJECTIVES", "POSITION_OBJECTIVES", "SELECTOR"]
+__all__ = ["CHANNEL_OBJECTIVES", "OPTIONS", "POSITION_OBJECTIVES", "SELECTOR"]
 
 #: Objectives measured on joint positions (cm) under the played rebuild (slerped rotations,
 #: lerped translations), by :mod:`.positions`; the others are the channel objectives of
@@ -119,23 +120,45 @@ def _fewest(x: Inputs, max_error: float, measure: str, /, **options) -> np.ndarr
 
 
 def _check(options) -> None:
-    objective = options.get("objective", "sse")
-    if objective not in CHANNEL_OBJECTIVES and objective not in POSITION_OBJECTIVES:
-        raise SettingsError(f"unknown objective {objective!r}; choose one of "
-                            f"{', '.join((*CHANNEL_OBJECTIVES, *POSITION_OBJECTIVES))}")
-    from keyposes.selection.optimal import channels, positions
-
-    try:
-        if objective in POSITION_OBJECTIVES:
-            positions.check_options(_position_options(options))
-        else:
-            channels._check_objective(objective, options.get("norm", "l2"))
-            if options.get("max_segment") is not None:
-                segment_cap(options["max_segment"], 2**62)
-    except ValueError as exc:
-        raise SettingsError(str(exc)) from None
+    """What the table cannot say: the position programmes take ``max_segment`` as an ``int`` only
+    (the channel programme also takes a whole float)."""
+    m = options.get("max_segment")
+    if options.get("objective") in POSITION_OBJECTIVES and m is not None and not isinstance(m, int):
+        raise SettingsError(f"max_segment must be a positive whole number of frames, got {m!r}")
 
 
-SELECTOR = Selector(_select, needs=("features",), uses=("positions", "quaternions"),
-                    options=("objective", "norm", "max_segment", *_POSITION_OPTIONS),
-                    check_options=_check, by_count=_by_count, fewest=_fewest)
+def _end_effectors(cm: float) -> dict[str, float]:
+    return {"end_effectors": cm}
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(t.strip() for t in text.split(",") if t.strip())
+
+
+#: The options of the optimum; ``groups``, ``joints`` and ``exclude`` go with a position
+#: objective or a cm budget only (:mod:`.joint_groups`).
+OPTIONS = (
+    Option("objective", "choice", "sse", "what a count minimises: the channels' squared error (sse) or worst error "
+           "(max), or the joints' worst (position_max) or squared (position_sse) error in cm on the clip played "
+           "back (slerped rotations)", choices=(*CHANNEL_OBJECTIVES, *POSITION_OBJECTIVES), flag="--objective"),
+    Option("norm", "choice", "l2", "the frame error of the channel objective max: Euclidean over the channels "
+           "(l2) or the largest one (linf)", choices=NORMS),
+    Option("max_segment", "int", None, "longest gap between keys the count programmes consider (faster on long "
+           "clips; the result says for which counts it is still exact)", unit="frames", low=1, none=True,
+           strict=True, rule="a positive whole number of frames", flag="--max-segment", metavar="FRAMES"),
+    Option("groups", "any", None, "per-group budgets in cm beside the budget, by group name (joint_groups.GROUPS "
+           "or end_effectors), e.g. {'end_effectors': 3}", unit="cm", flag="--end-effectors", metavar="CM",
+           cli_kind="float", from_cli=_end_effectors,
+           flag_help="with a cm budget or a position objective: another budget in cm for the hands, fingers, feet "
+                     "and head (e.g. --max-error 1 --end-effectors 3)"),
+    Option("joints", "any", None, "per-joint budgets in cm, by joint name", unit="cm"),
+    Option("exclude", "any", (), "joint groups (spine_head, arms, hands, fingers, legs, feet, end_effectors) or "
+           "joint names left out", flag="--exclude", metavar="NAMES", cli_kind="str", from_cli=_names,
+           flag_help="with a cm budget or a position objective: joint groups (spine_head, arms, hands, fingers, "
+                     "legs, feet, end_effectors) or joint names left out, comma-separated (e.g. fingers: CMU's "
+                     "finger and thumb joints)"),
+)
+
+SELECTOR = Selector(_select, needs=("features",), uses=("positions", "quaternions"), options=OPTIONS,
+                    check_options=_check, by_count=_by_count, fewest=_fewest,
+                    summary="the exact optimum; docs/selectors.md")

@@ -17,7 +17,7 @@ from typing import Any
 
 from keyposes.budget import Budget
 from keyposes.clip import FEATURES
-from keyposes.embedding import EMBEDDINGS, embedding_params
+from keyposes.embedding import embedding, embedding_params
 from keyposes.errors import SettingsError
 from keyposes.key_constraints import KeyConstraints
 from keyposes.reconstruction import MODES
@@ -183,7 +183,7 @@ class Settings:
         if not isinstance(self.constraints, KeyConstraints):
             raise SettingsError(f"constraints must be KeyConstraints, got {type(self.constraints).__name__}")
         entry = selector(self.method)
-        _choice(self.embedding, EMBEDDINGS, "embedding")
+        embedding(self.embedding)  # a SettingsError listing the choices
         _choice(self.features, FEATURES, "features")
         _choice(self.rebuild, REBUILDS, "rebuild")
         if not isinstance(self.budget, Budget):

@@ -96,16 +96,16 @@ def test_holds():
     assert find_holds(P, hold_frames=12) == ((10, 24),)
 
 
-def reference_labels(P, fps, *, height=5.0, speed=0.5, min_span=3):
+def reference_labels(P, fps, *, height=5.0, speed=0.5, min_span=3, up=1):
     """An independent labelling: height over the joint's own 5th-percentile height under
     ``height`` cm; horizontal speed (central differences) under ``speed`` m/s to lock, at most
     twice it to stay; each run of "low and not fast" frames in contact from its first slow
     frame to its end, when that lasts ``min_span`` frames. No drift release."""
-    y = P[..., 1]
+    y = P[..., up]
     n = len(y)
     rest = np.sort(y, axis=0)[int(round(0.05 * (n - 1)))]
     low = (y - rest) < height
-    flat = P[..., [0, 2]]
+    flat = P[..., [a for a in range(3) if a != up]]
     d = np.empty_like(flat)
     d[1:-1] = (flat[2:] - flat[:-2]) / 2
     d[0], d[-1] = flat[1] - flat[0], flat[-1] - flat[-2]
@@ -126,13 +126,14 @@ def reference_labels(P, fps, *, height=5.0, speed=0.5, min_span=3):
 def test_developer_clips_agree_with_the_reference(shared_data):
     seen = 0
     clips = sorted(shared_data.rglob("*.bvh")) + [shared_data / "asfamc" / "01_01.amc"]
+    clips += sorted(shared_data.rglob("*.c3d"))  # markers labelled like a foot, z up
     for path in clips:
         clip = kp.make_clip(kp.read(path))
         c = clip_contacts(clip)
         if not c.has_feet:
             continue
         seen += 1
-        ref, plain = reference_labels(clip.positions[:, list(c.joints)], clip.fps)
+        ref, plain = reference_labels(clip.positions[:, list(c.joints)], clip.fps, up=c.up)
         agree = (ref == c.in_contact).mean()
         assert agree >= 0.95, f"{path.name}: contacts agree with the reference on {agree:.3f} of frames"
         # the thresholds alone, without hysteresis or minimum span, still agree on most frames

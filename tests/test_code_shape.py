@@ -32,3 +32,18 @@ def test_no_kernel_takes_more_than_10_arguments():
     found = {f"{p.relative_to(PACKAGE)}:{name}": n for p in MODULES for name, n in kernels(p)}
     assert len(found) > 30  # the walk sees the kernels
     assert not {k: n for k, n in found.items() if n > 10}
+
+
+def _body(path: Path, name: str) -> str:
+    """The code of function ``name`` in ``path``, its docstring left out."""
+    fn = next(n for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.FunctionDef) and n.name == name)
+    body = fn.body[1:] if isinstance(fn.body[0], ast.Expr) and isinstance(fn.body[0].value, ast.Constant) else fn.body
+    return ast.dump(ast.Module(body=body, type_ignores=[]))
+
+
+@pytest.mark.parametrize("name", ["_narrow_cone", "_in_cone"])
+def test_the_slope_cone_twins_stay_equal(name):
+    # written twice on purpose (numba's cache is keyed on each kernel's own file), so they must
+    # not drift apart
+    optimal = PACKAGE / "selection" / "optimal"
+    assert _body(optimal / "_channel_kernels.py", name) == _body(optimal / "_position_kernels.py", name)

@@ -242,3 +242,131 @@ Frame Time: 0.0333333
 1 2 3 4 5 6 7 8 9
 1.5 2.5 3.5 4.5 5.5 6.5 7.5 8.5 9.5
 """
+
+
+# --------------------------------------------------------------------------- AMASS / SMPL-family
+# Synthetic stand-ins with the real layouts (keyposes ships no SMPL- or AMASS-derived data):
+# a made-up body of the SMPL tree, a model file whose arrays have the shapes and names of
+# the official ones, and motions in the SMPL+H and SMPL-X layouts of AMASS.
+
+#: Rest offsets of the 22 body joints from their parents, metres, y up (the models' own axes),
+#: a made-up adult: only the tree and the layout are the family's.
+BODY_OFFSETS = np.array([
+    [0.0, 0.93, 0.0], [0.07, -0.09, 0.0], [-0.07, -0.09, 0.0], [0.0, 0.11, -0.02],
+    [0.04, -0.38, 0.0], [-0.04, -0.38, 0.0], [0.0, 0.13, 0.02], [-0.01, -0.41, -0.04],
+    [0.01, -0.41, -0.04], [0.0, 0.05, 0.0], [0.03, -0.06, 0.12], [-0.03, -0.06, 0.12],
+    [0.0, 0.21, -0.03], [0.08, 0.12, -0.02], [-0.08, 0.12, -0.02], [0.0, 0.09, 0.05],
+    [0.1, 0.05, -0.01], [-0.1, 0.05, -0.01], [0.26, -0.01, -0.02], [-0.26, -0.01, -0.02],
+    [0.25, 0.01, 0.0], [-0.25, 0.01, 0.0],
+])
+
+
+def smpl_rest_joints(layout: str = "SMPL+H") -> np.ndarray:
+    """Rest joint positions (n_joints, 3), metres, y up, of the made-up body in ``layout``."""
+    from keyposes.io.smpl import LAYOUTS
+
+    lay = LAYOUTS[layout]
+    offsets = np.zeros((lay.n_joints, 3))
+    offsets[:22] = BODY_OFFSETS
+    for j in range(22, lay.n_joints):
+        name, p = lay.names[j], lay.parents[j]
+        sign = 1.0 if name.startswith("left") else -1.0
+        if name in ("left_hand", "right_hand"):
+            offsets[j] = [sign * 0.08, -0.01, 0.0]
+        elif name == "jaw":
+            offsets[j] = [0.0, -0.02, 0.06]
+        elif name.endswith("_eye"):
+            offsets[j] = [sign * 0.03, 0.05, 0.08]
+        else:  # a finger joint: along the arm, the fingers spread in z
+            finger = ("index", "middle", "pinky", "ring", "thumb").index(name.split("_")[1][:-1])
+            offsets[j] = [sign * (0.09 if p in (20, 21) else 0.03), 0.0, 0.02 * (finger - 2)]
+    rest = np.zeros_like(offsets)
+    for j, p in enumerate(lay.parents):
+        rest[j] = offsets[j] + (rest[p] if p >= 0 else 0.0)
+    return rest
+
+
+def body_model_arrays(layout: str = "SMPL+H", *, n_shape: int = 16, per_joint: int = 4, seed: int = 0) -> dict:
+    """The arrays of a synthetic model file: ``v_template`` (V, 3), ``shapedirs`` (V, 3,
+    n_shape), ``J_regressor`` (J, V) (each joint the mean of its own ``per_joint`` vertices),
+    ``kintree_table`` (2, J) with the root's parent saved as 2**32 - 1, as the official files do."""
+    from keyposes.io.smpl import LAYOUTS
+
+    lay = LAYOUTS[layout]
+    rng = np.random.default_rng(seed)
+    rest = smpl_rest_joints(layout)
+    v = np.repeat(rest, per_joint, axis=0) + rng.normal(scale=0.01, size=(lay.n_joints * per_joint, 3))
+    reg = np.kron(np.eye(lay.n_joints), np.full((1, per_joint), 1.0 / per_joint))
+    shapedirs = rng.normal(scale=0.01, size=(v.shape[0], 3, n_shape))
+    kin = np.array([[2**32 - 1, *lay.parents[1:]], list(range(lay.n_joints))], dtype=np.int64)
+    return {"v_template": v, "shapedirs": shapedirs, "J_regressor": reg, "kintree_table": kin,
+            "f": np.zeros((1, 3), dtype=np.int64)}
+
+
+def write_body_model(path, layout: str = "SMPL+H", **kw) -> dict:
+    """Write :func:`body_model_arrays` to ``path`` (``.npz``); returns the arrays."""
+    arrays = body_model_arrays(layout, **kw)
+    np.savez(path, **arrays)
+    return arrays
+
+
+def amass_arrays(layout: str = "SMPL+H", *, n_frames: int = 90, fps: float = 60.0, seed: int = 0) -> dict:
+    """The arrays of a synthetic AMASS motion: smooth axis-angle poses (radians) of every
+    joint, the root turned to stand Z up as AMASS bodies do, a path walking along +x
+    (metres), 16 betas; SMPL-X adds its named parts, which ``poses`` concatenates."""
+    from keyposes.io.smpl import LAYOUTS
+
+    lay = LAYOUTS[layout]
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_frames) / fps
+    phase = rng.uniform(0, 2 * np.pi, size=(1, lay.n_joints, 3))
+    amp = rng.uniform(0.05, 0.6, size=(1, lay.n_joints, 3))
+    rot = amp * np.sin(2 * np.pi * 0.8 * t[:, None, None] + phase)
+    stand = Rotation.from_euler("X", 90, degrees=True)
+    turn = Rotation.from_rotvec(rot[:, 0] * 0.3)
+    rot[:, 0] = (stand * turn).as_rotvec()
+    trans = np.stack([1.2 * t, 0.05 * np.sin(3 * t), 0.02 * np.cos(4 * t)], axis=1)
+    out = {
+        "poses": rot.reshape(n_frames, -1), "trans": trans, "betas": rng.normal(size=16),
+        "gender": np.array("female"),
+    }
+    if layout == "SMPL-X":
+        poses = out["poses"]
+        out.update({"root_orient": poses[:, :3], "pose_body": poses[:, 3:66], "pose_jaw": poses[:, 66:69],
+                    "pose_eye": poses[:, 69:75], "pose_hand": poses[:, 75:], "mocap_frame_rate": np.array(fps),
+                    "surface_model_type": np.array("smplx"), "num_betas": np.array(16)})
+    else:
+        out["mocap_framerate"] = np.array(fps)
+    return out
+
+
+def write_amass(path, layout: str = "SMPL+H", *, drop=(), **changes) -> dict:
+    """Write :func:`amass_arrays` to ``path`` with arrays dropped (``drop``) or replaced
+    (``changes``, e.g. ``trans=...``); returns what was written."""
+    kw = {k: changes.pop(k) for k in ("n_frames", "fps", "seed") if k in changes}
+    arrays = {**amass_arrays(layout, **kw), **changes}
+    arrays = {k: v for k, v in arrays.items() if k not in drop}
+    np.savez(path, **arrays)
+    return arrays
+
+
+def smpl_positions(arrays: dict, rest: np.ndarray, layout: str = "SMPL+H") -> np.ndarray:
+    """World joint positions (n_frames, n_joints, 3), metres, of an AMASS motion on a body with
+    rest joints ``rest``, by the SMPL rule (each joint's rotation about its rest position,
+    ``trans`` added last) with scipy: the independent check of the reader."""
+    from keyposes.io.smpl import LAYOUTS
+
+    lay = LAYOUTS[layout]
+    n = arrays["poses"].shape[0]
+    r = arrays["poses"].reshape(n, lay.n_joints, 3)
+    world_rot = [None] * lay.n_joints
+    pos = np.zeros((n, lay.n_joints, 3))
+    for j, p in enumerate(lay.parents):
+        local = Rotation.from_rotvec(r[:, j])
+        if p < 0:
+            world_rot[j] = local
+            pos[:, j] = rest[j] + arrays["trans"]
+        else:
+            world_rot[j] = world_rot[p] * local
+            pos[:, j] = pos[:, p] + world_rot[p].apply(rest[j] - rest[p])
+    return pos

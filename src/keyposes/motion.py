@@ -127,7 +127,7 @@ class Motion:
     source : str or None
         Path the clip was read from.
     format : str
-        ``"bvh"``, ``"asfamc"`` or ``"c3d"``.
+        ``"bvh"``, ``"asfamc"``, ``"c3d"`` or ``"amass"``.
     length_unit : str
         Name of the length unit of position values and offsets (``"cmu"`` = 1/0.45 inch,
         ``"cm"``, ``"m"``, ``"mm"``, ``"in"``, or ``"unknown"``).
@@ -140,6 +140,14 @@ class Motion:
         Marker names (marker data only), length n_markers; ``values`` has 3 n_markers columns.
     meta : mapping
         Per-format facts worth reporting (e.g. gap counts for C3D, ASF units).
+    up_axis : {"y", "z"}
+        The file's vertical axis for skeletal data: ``"y"`` (BVH, ASF/AMC) or ``"z"`` (AMASS);
+        figures, the report and the exporters turn a ``"z"`` clip to y up. Marker data's up
+        axis is found from the markers instead (:func:`keyposes.body.up_axis`).
+    positions_known : bool
+        ``False`` when the file gives joint rotations but not the bones they move (AMASS read
+        without a body model): every offset is then zero, so the joint positions computed
+        are the root's path only, and no joint position error is reported.
     """
 
     values: np.ndarray
@@ -153,8 +161,12 @@ class Motion:
     reference_frame: int | None = None
     markers: tuple[str, ...] | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
+    up_axis: str = "y"
+    positions_known: bool = True
 
     def __post_init__(self):
+        if self.up_axis not in ("y", "z"):
+            raise ValueError(f"up_axis must be 'y' or 'z', not {self.up_axis!r}")
         values = np.asarray(self.values, dtype=np.float64)
         if values.ndim != 2:
             raise ValueError("values must have shape (n_frames, n_channels)")

@@ -250,9 +250,10 @@ Frame Time: 0.0333333
 # the official ones, and motions in the SMPL+H and SMPL-X layouts of AMASS.
 
 #: Rest offsets of the 22 body joints from their parents, metres, y up (the models' own axes),
-#: a made-up adult: only the tree and the layout are the family's.
+#: a made-up adult (the pelvis 25 cm below the model's origin, as in the official models, so
+#: that ``trans`` holds the feet on the floor at z = 0): only the tree and the layout are the family's.
 BODY_OFFSETS = np.array([
-    [0.0, 0.93, 0.0], [0.07, -0.09, 0.0], [-0.07, -0.09, 0.0], [0.0, 0.11, -0.02],
+    [0.0, -0.25, 0.02], [0.07, -0.09, 0.0], [-0.07, -0.09, 0.0], [0.0, 0.11, -0.02],
     [0.04, -0.38, 0.0], [-0.04, -0.38, 0.0], [0.0, 0.13, 0.02], [-0.01, -0.41, -0.04],
     [0.01, -0.41, -0.04], [0.0, 0.05, 0.0], [0.03, -0.06, 0.12], [-0.03, -0.06, 0.12],
     [0.0, 0.21, -0.03], [0.08, 0.12, -0.02], [-0.08, 0.12, -0.02], [0.0, 0.09, 0.05],
@@ -325,7 +326,7 @@ def amass_arrays(layout: str = "SMPL+H", *, n_frames: int = 90, fps: float = 60.
     stand = Rotation.from_euler("X", 90, degrees=True)
     turn = Rotation.from_rotvec(rot[:, 0] * 0.3)
     rot[:, 0] = (stand * turn).as_rotvec()
-    trans = np.stack([1.2 * t, 0.05 * np.sin(3 * t), 0.02 * np.cos(4 * t)], axis=1)
+    trans = np.stack([1.2 * t, 0.05 * np.sin(3 * t), 1.18 + 0.02 * np.cos(4 * t)], axis=1)
     out = {
         "poses": rot.reshape(n_frames, -1), "trans": trans, "betas": rng.normal(size=16),
         "gender": np.array("female"),

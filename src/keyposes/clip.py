@@ -14,9 +14,12 @@ import numpy as np
 
 from keyposes.motion import Skeleton
 
-__all__ = ["FEATURES", "Clip"]
+__all__ = ["FEATURES", "NO_POSITIONS", "Clip"]
 
 FEATURES = ("channels", "positions", "quaternions")
+#: The one line said wherever joint positions are needed and a clip has none.
+NO_POSITIONS = ("joint positions unavailable: the file has no bone lengths (AMASS: give the body model "
+                "with --body-model)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,6 +47,11 @@ class Clip:
         positions from rebuilt channels.
     cm_per_unit : float
         Centimetres per file length unit of the position channels and offsets.
+    positions_known : bool
+        ``False`` when the bones have no lengths (AMASS without a body model): ``positions``
+        then holds the root's path for every joint, and no joint position error is measured.
+    up_axis : {"y", "z"}
+        The vertical axis of ``positions`` for skeletal data (``Motion.up_axis``).
     """
 
     channels: np.ndarray
@@ -55,6 +63,8 @@ class Clip:
     start: int = 0
     skeleton: Skeleton | None = None
     cm_per_unit: float = 1.0
+    positions_known: bool = True
+    up_axis: str = "y"
 
     @property
     def n_frames(self) -> int:
@@ -70,6 +80,8 @@ class Clip:
         if features == "channels":
             return self.channels
         if features == "positions":
+            if not self.positions_known:
+                raise ValueError(NO_POSITIONS)
             root = self.positions[:, :1, :]
             rel = self.positions[:, 1:, :] - root
             return np.concatenate([rel.reshape(self.n_frames, -1), root[:, 0, :]], axis=1)

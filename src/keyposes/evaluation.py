@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from keyposes import metrics
-from keyposes.clip import Clip
+from keyposes.clip import NO_POSITIONS, Clip
 from keyposes.errors import SettingsError
 from keyposes.reconstruction import MODES, interpolate, rebuilt_positions
 
@@ -36,10 +36,12 @@ class Evaluation:
     channel_error : ndarray of shape (n_frames,)
         Mean absolute channel error of each frame (degrees and file units).
     position_error : ndarray of shape (n_frames,)
-        Mean joint position error of each frame, centimetres.
+        Mean joint position error of each frame, centimetres (NaN where ``clip.positions_known``
+        is False).
     errors : dict
         :func:`keyposes.metrics.channel_errors` and :func:`~keyposes.metrics.position_errors`
-        merged; frames are clip rows, the worst channel a column index.
+        merged; frames are clip rows, the worst channel a column index; the position entries
+        are None for a clip whose positions are not known.
     """
 
     rebuilt_channels: NDArray[np.float64]
@@ -79,12 +81,17 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp") -> Evaluati
     X_r = interpolate(clip.channels, keys)
     P_r = rebuilt_positions(clip, keys, mode=rebuild)
     errors = metrics.channel_errors(clip.channels, X_r, clip.rotation_columns)
-    errors.update(metrics.position_errors(clip.positions, P_r, clip.joint_names))
+    if clip.positions_known:
+        errors.update(metrics.position_errors(clip.positions, P_r, clip.joint_names))
+        position_error = metrics.position_distances(clip.positions, P_r).mean(axis=1)
+    else:  # no bone lengths: no position error to report (None in the record, NaN per frame)
+        errors.update(dict.fromkeys(metrics.POSITION_ERROR_FIELDS))
+        position_error = np.full(clip.n_frames, np.nan)
     return Evaluation(
         rebuilt_channels=X_r,
         rebuilt_positions=P_r,
         channel_error=metrics.frame_channel_error(clip.channels, X_r, clip.rotation_columns),
-        position_error=metrics.position_distances(clip.positions, P_r).mean(axis=1),
+        position_error=position_error,
         errors=errors,
     )
 
@@ -95,6 +102,9 @@ def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp") -> Callab
     if measure not in metrics.MEASURES:
         raise SettingsError(f"unknown error measure {measure!r}; choose one of {', '.join(metrics.MEASURES)}")
     if measure in metrics.POSITION_MEASURES:
+        if not clip.positions_known:
+            raise SettingsError(f"error measure {measure}: {NO_POSITIONS}; or budget a channel measure "
+                                "(--error-measure mae or max_abs)")
 
         def error(keys: NDArray[np.int64]) -> float:
             P_r = rebuilt_positions(clip, keys, mode=rebuild)

@@ -160,4 +160,6 @@ def make_clip(motion: Motion, *, keep_reference_frame: bool = False, start=None,
         start=lo,
         skeleton=motion.skeleton,
         cm_per_unit=float(motion.cm_per_unit),
+        positions_known=bool(motion.positions_known),
+        up_axis=motion.up_axis,
     )

@@ -28,6 +28,8 @@ __all__ = [
 #: A new measure goes here and into :func:`position_errors` or :func:`channel_errors`.
 POSITION_MEASURES = ("position_max_cm", "position_p99_cm", "position_mean_cm")
 MEASURES = (*POSITION_MEASURES, "max_abs", "mae")
+#: The entries of :func:`position_errors` (None where a clip's joint positions are not known).
+POSITION_ERROR_FIELDS = (*POSITION_MEASURES, "position_max_frame", "position_max_joint")
 
 
 def angle_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from keyposes.clip import NO_POSITIONS
 from keyposes.comparison import Comparison
 from keyposes.errors import OutputError, SettingsError
 from keyposes.io._atomic import atomic_write_text, same_file
@@ -135,10 +136,16 @@ def summary_line(r: Result) -> str:
         f"{r.source}: {r.n_keys} keys of {r.n_frames_used} frames "
         f"({100 * r.compression_ratio:.2f} %), {r.method}{emb}; "
         f"MAE {e.mae:.4g}, RMSE {e.rmse:.4g}, max {e.max_abs:.4g} ({e.max_abs_channel} at frame {e.max_abs_frame}); "
-        f"{point_word(r.format)} {e.position_mean_cm:.3g} cm mean, {e.position_p99_cm:.3g} cm p99, "
-        f"{e.position_max_cm:.3g} cm max ({e.position_max_joint} at frame {e.position_max_frame}); "
-        f"{r.seconds:.2f} s"
+        + (f"{point_word(r.format)} {e.position_mean_cm:.3g} cm mean, {e.position_p99_cm:.3g} cm p99, "
+           f"{e.position_max_cm:.3g} cm max ({e.position_max_joint} at frame {e.position_max_frame}); "
+           if e.positions_known else f"{NO_POSITIONS}; ")
+        + f"{r.seconds:.2f} s"
     )
+
+
+def _cm(value: float | None) -> str:
+    """A cm column of the comparison table; ``-`` where the positions are not known."""
+    return f"{'-':>9}" if value is None else f"{value:>9.3f}"
 
 
 def comparison_table(comparisons: Sequence[Comparison]) -> str:
@@ -155,8 +162,8 @@ def comparison_table(comparisons: Sequence[Comparison]) -> str:
             r = ex.result.row()
             lines.append(
                 f"  {name:<16}{r['n_keys']:>6}{100 * r['compression_ratio']:>9.2f}{r['mae']:>10.4f}{r['rmse']:>10.4f}"
-                f"{r['max_abs']:>10.3f}{r['position_mean_cm']:>9.3f}{r['position_p99_cm']:>9.3f}"
-                f"{r['position_max_cm']:>9.3f}{r['seconds']:>8.2f}"
+                f"{r['max_abs']:>10.3f}{_cm(r['position_mean_cm'])}{_cm(r['position_p99_cm'])}"
+                f"{_cm(r['position_max_cm'])}{r['seconds']:>8.2f}"
             )
         lines.append("")
     lines.append(
@@ -164,6 +171,8 @@ def comparison_table(comparisons: Sequence[Comparison]) -> str:
         "cm: joint (marker) position errors of the --rebuild rebuild (default slerp) over every joint in every "
         "frame: their mean, 99th percentile and largest."
     )
+    if any(not ex.result.errors.positions_known for c in comparisons for ex in c.results.values()):
+        lines.append(f"cm '-': {NO_POSITIONS}.")
     lines.append(
         "'optimal' minimises the total squared channel error of the linear rebuild at this count, so no row has a "
         "smaller RMSE; its MAE need not be the smallest."

@@ -17,11 +17,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from keyposes.clip import Clip
+from keyposes.clip import NO_POSITIONS, Clip
 from keyposes.embedding import embed
 from keyposes.errors import SettingsError
 from keyposes.evaluation import error_of_keys, evaluate
 from keyposes.features import make_clip
+from keyposes.metrics import POSITION_MEASURES
 from keyposes.motion import Motion
 from keyposes.result import Extraction, Result
 from keyposes.selection import inputs_for, select
@@ -84,6 +85,13 @@ def check_fits(clip: Clip, settings: Settings, motion: Motion | None = None) -> 
         raise
     if settings.features == "quaternions" and clip.quaternions is None:
         raise SettingsError("marker data has no joint rotations: use --features positions or channels")
+    if not clip.positions_known:
+        if settings.features == "positions":
+            raise SettingsError(f"--features positions: {NO_POSITIONS}; choose keys in rotation space "
+                                "(--features quaternions or channels)")
+        if settings.budget.max_error is not None and settings.budget.measure in POSITION_MEASURES:
+            raise SettingsError(f"error measure {settings.budget.measure}: {NO_POSITIONS}; or budget a channel "
+                                "measure (--error-measure mae or max_abs)")
 
 
 @contextmanager

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from keyposes import body as geometry
+from keyposes.clip import NO_POSITIONS
 from keyposes.comparison import Comparison
 from keyposes.errors import MissingExtraError
 from keyposes.io._atomic import atomic_write_text
@@ -188,6 +189,9 @@ def player_data(ex, *, max_frames=MAX_PLAYER_FRAMES) -> dict:
     names = [str(j) for j in ex.joint_names]
     parents = [-1] * len(names) if ex.parents is None else [int(p) for p in np.asarray(ex.parents)]
     if ex.parents is not None:
+        if ex.clip.up_axis == "z":  # a Z-up skeletal clip (AMASS): its recorded up axis made y
+            P = geometry.y_up(P, 2)
+            R = geometry.y_up(R, 2) if R is not None else None
         # draw the body only, as plot_poses does: not a static extra root above the hips
         keep = geometry.subtree(parents, geometry.body_root(P, parents))
         index = {j: i for i, j in enumerate(keep)}
@@ -266,13 +270,15 @@ def _figures(clip: _Clip, *, max_poses: int):
         ax = plot.plot_manifold(ex)
         out.append(("Manifold", "The 3-D embedded trajectory coloured by frame; red dots are the key frames "
                     "(Figures 11-19).", _png_data_uri(ax.figure)))
-    ax = plot.plot_poses(ex, max_poses=max_poses)
-    n_keys = len(ex.keys)
-    shown = (f"all {n_keys} keys" if n_keys <= max_poses else
-             f"{max_poses} of the {n_keys} keys, spread evenly over the whole clip (choose how many with --max-poses)")
-    what = "Stick figures" if ex.parents is not None else "The markers"
-    out.append(("Key poses", f"{what} of {shown} in a fixed camera, spaced along the root path "
-                "(Figures 20-23).", _png_data_uri(ax.figure)))
+    if ex.clip.positions_known:
+        ax = plot.plot_poses(ex, max_poses=max_poses)
+        n_keys = len(ex.keys)
+        shown = (f"all {n_keys} keys" if n_keys <= max_poses else
+                 f"{max_poses} of the {n_keys} keys, spread evenly over the whole clip (choose how many with "
+                 "--max-poses)")
+        what = "Stick figures" if ex.parents is not None else "The markers"
+        out.append(("Key poses", f"{what} of {shown} in a fixed camera, spaced along the root path "
+                    "(Figures 20-23).", _png_data_uri(ax.figure)))
     fig = plot.plot_errors(ex, clip.comparison)
     out.append(("Rebuild error", "Per-frame error of the rebuilt clip: channels rebuilt by linear interpolation "
                 f"between keys (the paper's), {point} positions (cm, mean over the {point}s of each frame) by "
@@ -424,6 +430,14 @@ def _clip_section(i, clip, sid, *, figures, max_player_frames, max_poses):
         parts.append(_table(rows, _METHOD_COLS, mark=lambda j, r: "best" if j == 0 else ""))
         parts.append(f'<p class="muted">Sorted by MAE, best first. {_h(P99_DEFINITION)}; max over the same, '
                      "with its frame (file numbering).</p>")
+    if not ex.clip.positions_known:  # no bone lengths (AMASS without a body model): no player, no poses
+        parts.append(f'<p class="muted no-positions">{_h(NO_POSITIONS)}: the player and the key poses figure '
+                     "are left out, and the position columns are blank.</p>")
+        if figures:
+            parts.append("<h3>Figures</h3>")
+            parts.extend(_figure_html(*f) for f in _figures(clip, max_poses=max_poses))
+        parts.append("</section>")
+        return "\n".join(parts)
     data = player_data(ex, max_frames=max_player_frames)
     json_id = f"kp-data-{i}"
     parts.append("<h3>Player</h3>")

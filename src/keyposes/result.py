@@ -62,6 +62,9 @@ class Errors:
         File frame of ``position_max_cm``.
     position_max_joint : str
         Joint of ``position_max_cm``.
+
+    The five position entries are ``None`` (null in JSON) for a clip whose joint positions
+    are not known (AMASS read without a body model): see :attr:`positions_known`.
     """
 
     mae: float
@@ -69,11 +72,11 @@ class Errors:
     max_abs: float
     max_abs_frame: int
     max_abs_channel: str
-    position_mean_cm: float
-    position_p99_cm: float
-    position_max_cm: float
-    position_max_frame: int
-    position_max_joint: str
+    position_mean_cm: float | None
+    position_p99_cm: float | None
+    position_max_cm: float | None
+    position_max_frame: int | None
+    position_max_joint: str | None
 
     #: The unit of each value.
     UNITS: ClassVar[dict[str, str]] = {
@@ -95,9 +98,14 @@ class Errors:
             max_abs_frame=int(e["max_abs_frame"]) + clip.start, max_abs_channel=str(channel),
             position_mean_cm=e["position_mean_cm"], position_p99_cm=e["position_p99_cm"],
             position_max_cm=e["position_max_cm"],
-            position_max_frame=int(e["position_max_frame"]) + clip.start,
-            position_max_joint=str(e["position_max_joint"]),
+            position_max_frame=None if e["position_max_frame"] is None else int(e["position_max_frame"]) + clip.start,
+            position_max_joint=None if e["position_max_joint"] is None else str(e["position_max_joint"]),
         )
+
+    @property
+    def positions_known(self) -> bool:
+        """Whether joint position errors were measured (False: the clip has no bone lengths)."""
+        return self.position_max_cm is not None
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

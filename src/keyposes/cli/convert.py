@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from keyposes.cli import _options as o
+from keyposes.clip import NO_POSITIONS
 from keyposes.errors import SettingsError
 from keyposes.io import write
 
@@ -31,6 +32,8 @@ def run(args: argparse.Namespace) -> int:
     motion = o.cut(motion, args)
     if motion.skeleton is None:
         raise SettingsError(f"{motion.source}: marker data has no skeleton and cannot be written as BVH")
+    if not motion.positions_known:
+        raise SettingsError(f"{motion.source}: a BVH needs the bones' lengths; {NO_POSITIONS}")
     o.out_folder(out.parent)
     write(motion, out)
     o.say(f"wrote {out} ({motion.n_frames} frames, {motion.skeleton.n_joints} joints)")

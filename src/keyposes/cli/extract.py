@@ -8,6 +8,7 @@ from pathlib import Path
 
 from keyposes.cli import _options as o
 from keyposes.cli import export as export_command
+from keyposes.clip import NO_POSITIONS
 from keyposes.errors import SettingsError
 from keyposes.motion import Motion
 from keyposes.outputs import dumps, extraction_outputs, keys_line, summary_line, write_extraction
@@ -47,6 +48,8 @@ def extract_one(path: str | Path, args: argparse.Namespace, *, out_dir: str | Pa
     outputs = [] if out is None else extraction_outputs(source, out, bvh=bvh)
     if bvh and motion.skeleton is None:
         raise SettingsError(f"{source}: marker data has no skeleton: --bvh needs a skeletal clip")
+    if bvh and not motion.positions_known:
+        raise SettingsError(f"{source}: --bvh writes bones, and these have no lengths; {NO_POSITIONS}")
     export_command.check(motion, args)
     with warnings.catch_warnings(record=True) as caught:
         # a --max-segment run whose keys are not proved optimal says so: one line, not a traceback-style warning

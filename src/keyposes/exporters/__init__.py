@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from keyposes.axes import y_up_motion
+from keyposes.clip import NO_POSITIONS
 from keyposes.errors import MissingExtraError, SettingsError
 from keyposes.exporters._pose import INTERPOLATIONS, KeyPoses, MarkerKeys, key_poses, marker_keys, segments
 from keyposes.io._atomic import atomic_write_bytes, check_writable
@@ -163,6 +165,8 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear") -> Path
             f"{path}: USD export writes a UsdSkel skeleton and this clip has none (marker data): "
             "export it as .glb or .gltf"
         )
+    if motion.skeleton is not None and not motion.positions_known:
+        raise SettingsError(f"{path}: an export moves bones, and these have no lengths; {NO_POSITIONS}")
     if is_usd and interpolation == "cubic":
         raise SettingsError(
             f"{path}: USD time samples are interpolated linearly only: use --interpolation linear, or a .glb for cubic"
@@ -179,6 +183,8 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
     ----------
     motion : Motion
         Skeletal data (any format), or marker data (C3D; glTF only: animated nodes, no skeleton).
+        A Z-up skeletal clip (AMASS) is turned to y up first (``meta`` records it); a clip
+        whose bones have no lengths (``positions_known`` False) is refused.
     keys : array_like of int, shape (n_keys,)
         File frame indices, sorted, unique, at least two; the export spans ``keys[0] ..
         keys[-1]``.
@@ -206,10 +212,15 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
         The target is the input file, or cannot be written (nothing is left behind).
     """
     path = check_export(motion, path, interpolation=interpolation)
+    turned_from = motion.up_axis if motion.skeleton is not None and motion.up_axis != "y" else None
+    if turned_from is not None:  # glTF is y up by definition; USD and BVH viewers expect it too
+        motion = y_up_motion(motion)
     suffix = path.suffix.lower()
     is_usd = suffix.startswith(".usd")
     poses: KeyPoses | MarkerKeys = marker_keys(motion, keys) if motion.skeleton is None else key_poses(motion, keys)
     meta = _meta(motion, poses.keys, interpolation)
+    if turned_from is not None:
+        meta["turned_to_y_up_from"] = turned_from
     if is_usd:
         from keyposes.exporters._usd import usd_bytes
 

@@ -7,7 +7,8 @@ therefore simply not in the exported span when the first key is frame 1.
 
 Lengths are converted to metres (glTF's unit, and the USD stage's ``metersPerUnit = 1``) from
 the clip's detected ``cm_per_unit``. Axes are kept as in the file: BVH is conventionally
-right-handed and Y-up, as glTF is; a Z-up file stays Z-up.
+right-handed and Y-up, as glTF is; a clip that records another up axis (AMASS: Z up) is
+turned to y up by :func:`keyposes.exporters.export` before it gets here.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Reading and writing motion files, dispatched on the file suffix.
 
-``read`` knows ``.bvh``, ``.c3d``, and ``.asf`` + ``.amc`` (ASF/AMC pairs); ``write``
+``read`` knows ``.bvh``, ``.c3d``, ``.asf`` + ``.amc`` (ASF/AMC pairs) and ``.npz`` (AMASS); ``write``
 writes BVH. Writes are atomic and never replace the file a clip was read from.
 """
 
@@ -16,10 +16,10 @@ from keyposes.io.c3d import read_c3d
 __all__ = ["read", "read_all", "write", "read_bvh", "write_bvh", "read_c3d", "TruncatedMotionWarning",
            "ExtraMotionWarning", "READ_SUFFIXES"]
 
-READ_SUFFIXES = (".bvh", ".c3d", ".asf", ".amc")
+READ_SUFFIXES = (".bvh", ".c3d", ".asf", ".amc", ".npz")
 
 
-def read(path, *, amc=None, asf=None, length_unit=None, allow_truncated: bool = False):
+def read(path, *, amc=None, asf=None, length_unit=None, allow_truncated: bool = False, body_model=None):
     """Read a motion file into a :class:`~keyposes.motion.Motion`.
 
     Parameters
@@ -40,6 +40,9 @@ def read(path, *, amc=None, asf=None, length_unit=None, allow_truncated: bool = 
     allow_truncated : bool, default False
         BVH only: read a file with fewer motion lines than declared, with a
         :class:`TruncatedMotionWarning`.
+    body_model : str, path-like or BodyModel, optional
+        AMASS ``.npz`` only: the user's SMPL-family model file, which gives the bones their
+        lengths (:func:`keyposes.io.amass.read_amass`). Ignored for other files.
 
     Returns
     -------
@@ -63,6 +66,10 @@ def read(path, *, amc=None, asf=None, length_unit=None, allow_truncated: bool = 
         return read_bvh(path, length_unit=length_unit, allow_truncated=allow_truncated)
     if suffix == ".c3d":
         return read_c3d(path, length_unit=length_unit, allow_truncated=allow_truncated)
+    if suffix == ".npz":
+        from keyposes.io.amass import read_amass  # imported when needed: another module's reader
+
+        return read_amass(path, body_model=body_model, length_unit=length_unit)
     if suffix == ".asf":
         if amc is None:
             raise FormatError(
@@ -96,7 +103,7 @@ def read_all(paths, *, asf=None, **options) -> list:
         The skeleton of the ``.amc`` files (default: an ``.asf`` in ``paths``, else the one
         beside each ``.amc``).
     **options
-        ``length_unit``, ``allow_truncated``: as :func:`read`.
+        ``length_unit``, ``allow_truncated``, ``body_model``: as :func:`read`.
 
     Returns
     -------

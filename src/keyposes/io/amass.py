@@ -187,10 +187,10 @@ def _poses(npz: NpzArchive) -> tuple[Layout, np.ndarray]:
     parts_present = [name for name, _ in SMPLX_PARTS if name in npz]
     if "poses" not in npz and len(parts_present) < len(SMPLX_PARTS):
         missing = [name for name, _ in SMPLX_PARTS if name not in npz]
+        also = f" (missing {', '.join(missing)})" if parts_present else ""
         raise npz.error(
             "missing: an AMASS motion has 'poses' (SMPL+H, SMPL-X) or the SMPL-X parts "
-            f"{', '.join(name for name, _ in SMPLX_PARTS)}" + (f" (missing {', '.join(missing)})" if parts_present else ""),
-            "poses")
+            f"{', '.join(name for name, _ in SMPLX_PARTS)}{also}", "poses")
     poses = None
     if "poses" in npz:
         shape, _ = npz.header("poses")

@@ -528,13 +528,20 @@ def _format_rows(values: np.ndarray) -> str:
 
 
 def format_bvh(motion: Motion) -> str:
-    """The BVH text of ``motion`` (see :func:`write_bvh`)."""
+    """The BVH text of ``motion`` (see :func:`write_bvh`); a Z-up clip (AMASS) is turned to
+    BVH's y up first (:func:`keyposes.axes.y_up_motion`)."""
     sk = motion.skeleton
     if sk is None:
         raise ValueError(
             f"{motion.source or 'this motion'} has no skeleton ({motion.format} marker data) "
             "and cannot be written as BVH"
         )
+    if motion.up_axis != "y":
+        from keyposes.axes import y_up_motion  # imported here: axes imports the kinematics, which import io
+
+        motion = y_up_motion(motion)
+        sk = motion.skeleton
+        assert sk is not None
     values = np.asarray(motion.values, dtype=np.float64)
     if not np.isfinite(values).all():
         bad = np.argwhere(~np.isfinite(values))[0]

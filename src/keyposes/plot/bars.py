@@ -117,7 +117,8 @@ def plot_mae(comparisons, *, fig=None, metric="mae"):
     for i, (item, ax) in enumerate(zip(items, axes, strict=False)):
         clip, results = _results_of(item)
         names = list(results)
-        vals = np.array([float(getattr(results[m].result.errors, metric)) for m in names])
+        vals = np.array([np.nan if (v := getattr(results[m].result.errors, metric)) is None else float(v)
+                         for m in names])  # None: position errors of a clip without bone lengths
         counts = [len(results[m].keys) for m in names]
         bars = ax.bar(np.arange(len(names)), np.nan_to_num(vals), color=[colors[m] for m in names], gid="bars")
         best = int(np.nanargmin(vals)) if np.isfinite(vals).any() else -1

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from keyposes.clip import NO_POSITIONS
 from keyposes.plot._style import (
     KEY_COLOR,
     _clip_name,
@@ -54,10 +55,14 @@ def plot_errors(ex, comparison=None, *, fig=None, time="frame"):
     keys = _keys(ex)
     errors = ex.result.errors
     point = "marker" if ex.result.format == "c3d" else "joint"
-    for ax, err, ylabel, unit, name in (
-        (axes[0], ce, "mean |channel error|\n(deg; root translation in file units)", "", "channel"),
-        (axes[1], pe, f"mean {point} position\nerror (cm)", " cm", "position"),
-    ):
+    panels = [(axes[0], ce, "mean |channel error|\n(deg; root translation in file units)", "", "channel"),
+              (axes[1], pe, f"mean {point} position\nerror (cm)", " cm", "position")]
+    if not errors.positions_known:  # no bone lengths (AMASS without a body model): said, not drawn
+        panels = panels[:1]
+        axes[1].text(0.5, 0.5, NO_POSITIONS, transform=axes[1].transAxes, ha="center", va="center", wrap=True,
+                     gid="no_positions")
+        axes[1].set_axis_off()
+    for ax, err, ylabel, unit, name in panels:
         ax.plot(x, err, color="#1f77b4", lw=1.2, label=f"{name} error (mean {_nanstat(np.nanmean, err):.3g}{unit})")
         ax.scatter(x[keys], err[keys], s=16, color=KEY_COLOR, zorder=5, label=f"key frames ({len(keys)})", gid="keys")
         worst = int(np.nanargmax(err)) if np.isfinite(err).any() else 0
@@ -82,10 +87,11 @@ def plot_errors(ex, comparison=None, *, fig=None, time="frame"):
     how = "slerp of joint rotations" if rebuild == "slerp" and ex.clip.skeleton is not None else "linear interpolation"
     axes[0].set_title(f"Rebuild error over time: {_describe(ex)}\nchannels: linear interpolation between keys "
                       "(the paper's)")
-    axes[1].set_title(
-        f"{point.capitalize()} positions ({how} between keys): p99 {errors.position_p99_cm:.3g} cm over every "
-        f"{point} in every frame; worst {errors.position_max_cm:.3g} cm, {errors.position_max_joint} at frame "
-        f"{errors.position_max_frame}", fontsize="medium")
+    if errors.positions_known:
+        axes[1].set_title(
+            f"{point.capitalize()} positions ({how} between keys): p99 {errors.position_p99_cm:.3g} cm over every "
+            f"{point} in every frame; worst {errors.position_max_cm:.3g} cm, {errors.position_max_joint} at frame "
+            f"{errors.position_max_frame}", fontsize="medium")
     if comparison is not None:
         _plot_error_curves(comparison, axes[2])
     _fit_texts(fig)

@@ -7,6 +7,8 @@ import warnings
 import numpy as np
 
 from keyposes import body as geometry
+from keyposes.clip import NO_POSITIONS
+from keyposes.errors import SettingsError
 from keyposes.plot._style import (
     SIDE_COLORS,
     _describe,
@@ -70,12 +72,16 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=MAX_POSES, per_row=None, stre
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
+    if not ex.clip.positions_known:
+        raise SettingsError(f"the poses figure draws joint positions; {NO_POSITIONS}")
     P = np.asarray(ex.positions, dtype=float)
     # Marker data (C3D) has no skeleton: its poses are drawn as points, made y up first
     # (C3D files are often z up; BVH is y up by definition).
     parents = None if ex.parents is None else np.asarray(ex.parents, dtype=np.int64)
     if parents is None:
         P = geometry.y_up(P, geometry.up_axis(P))
+    elif ex.clip.up_axis == "z":  # a Z-up skeletal clip (AMASS): its recorded up axis made y
+        P = geometry.y_up(P, 2)
     names = list(ex.joint_names)
     root = None
     if parents is not None:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from keyposes.clip import Clip
+from keyposes.clip import NO_POSITIONS, Clip
 from keyposes.errors import SettingsError
 from keyposes.selection import curves, greedy, optimal, quaternion, saliency, uniform
 from keyposes.selection._common import check_n_keys
@@ -113,6 +113,10 @@ def inputs_for(clip: Clip, method: str, *, features: str = "channels",
         raise SettingsError(f"method {method!r} needs an embedding of the frames")
     if "quaternions" in needs and clip.quaternions is None:
         raise SettingsError(f"method {method!r} needs joint rotations, and marker data has none")
+    if "positions" in needs and "quaternions" not in needs and not clip.positions_known:
+        # (a selector that needs the rotations takes only the root's path from the positions,
+        # which such a clip has: the quaternion distance)
+        raise SettingsError(f"method {method!r} needs joint positions; {NO_POSITIONS}")
     return Inputs(
         n_frames=clip.n_frames,
         fps=clip.fps,

@@ -178,7 +178,7 @@ def _finite(npz: NpzArchive, name: str, a: np.ndarray) -> np.ndarray:
     if bad.any():
         where = np.argwhere(bad)[0]
         at = f"frame {where[0]}" if a.ndim == 2 else f"index {tuple(int(i) for i in where)}"
-        raise npz.error(f"holds a value that is not finite ({a[tuple(where)]!r}) at {at}", name)
+        raise npz.error(f"holds a value that is not finite ({float(a[tuple(where)])!r}) at {at}", name)
     return a
 
 

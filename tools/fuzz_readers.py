@@ -46,8 +46,11 @@ from collections import Counter
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import fuzz_amass  # noqa: E402 (beside this file)
+
 SHARED = REPO.parent / "shared" / "data"
-FORMATS = ("bvh", "asfamc", "c3d")
+FORMATS = ("bvh", "asfamc", "c3d", "amass")
 KEEP_FRAMES = 12  # motion lines (BVH) or frames (AMC) kept from each seed
 
 TINY_BVH = """HIERARCHY
@@ -178,6 +181,8 @@ def seeds(fmt: str) -> list[dict[str, bytes]]:
                     out.append({".asf": asf.read_bytes(), ".amc": _cut_amc(amc.read_text(errors="replace")).encode()})
     elif fmt == "c3d" and SHARED.is_dir():
         out = [{".c3d": p.read_bytes()} for p in sorted(SHARED.rglob("*.c3d"))]
+    elif fmt == "amass":  # synthetic SMPL-family files (tools/fuzz_amass.py)
+        out = fuzz_amass.seeds()
     return out
 
 
@@ -246,6 +251,9 @@ def make_case(fmt: str, index: int, seed: int, pool: list[dict[str, bytes]]) -> 
     case = dict(rng.choice(pool))
     for _ in range(rng.choice([1, 1, 1, 2, 2, 3, 4])):
         key = rng.choice(sorted(case))
+        if key.endswith(".npz"):
+            case[key] = fuzz_amass.mutate(case[key], rng, _mutate_bytes)
+            continue
         mutate = _mutate_bytes if key == ".c3d" else _mutate_text
         case[key] = mutate(case[key], rng)
     return case
@@ -291,7 +299,8 @@ def worker() -> int:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # the readers' own warnings (truncated, extra lines)
                 warnings.simplefilter("error", RuntimeWarning)  # numpy overflow and invalid values
-                motion = read(job["path"], amc=job["amc"]) if "amc" in job else read(job["path"])
+                motion = read(job["path"], amc=job["amc"]) if "amc" in job else read(
+                    job["path"], body_model=job.get("body_model"))
             problem = _check(motion)
             result = {"outcome": "clean"} if problem is None else {"outcome": "other", "type": "invalid Motion",
                                                                      "message": problem}
@@ -338,6 +347,8 @@ class _Worker:
             p.write_bytes(data)
             paths[suffix] = str(p)
         job = {"path": paths[".asf"], "amc": paths[".amc"]} if ".asf" in paths else {"path": next(iter(paths.values()))}
+        if ".model.npz" in paths:  # an AMASS motion read with its body model
+            job = {"path": paths[".npz"], "body_model": paths[".model.npz"]}
         self.case = (fmt, index)
         self.started = time.monotonic()
         assert self.proc.stdin is not None

@@ -185,6 +185,7 @@ nan_poses[7, 4] = np.nan
     ("short_trans", {"trans": np.zeros((N - 1, 3))}, r"array 'trans': has shape \(89, 3\), expected \(90, 3\)"),
     ("nan", {"poses": nan_poses}, r"array 'poses': holds a value that is not finite \(nan\) at frame 7"),
     ("zero_rate", {"mocap_framerate": np.array(0.0)}, r"array 'mocap_framerate': is 0.0, expected a positive"),
+    ("fast", {"mocap_framerate": np.array(1e9)}, r"array 'mocap_framerate': is 1e\+09 frames per second, outside"),
     ("text_poses", {"poses": np.array(["a"] * 156 * N).reshape(N, 156)}, r"array 'poses': has dtype <U1"),
     ("no_frames", {"poses": np.zeros((0, 156)), "trans": np.zeros((0, 3))}, r"array 'poses': holds no frames"),
 ])
@@ -259,3 +260,53 @@ def test_malformed_body_models(files, tmp_path, change, match):
     with pytest.raises(FormatError, match=match) as info:
         kp.read(path, body_model=model)
     assert str(info.value).startswith(str(model))
+
+
+def test_fuzz_cases_that_once_escaped_are_format_errors(files, tmp_path):
+    path, model, arrays = files()
+    # a .npy header that is not a Python literal (numpy's tokenizer raised TokenError)
+    raw = io.BytesIO()
+    np.save(raw, arrays["trans"])
+    data = bytearray(raw.getvalue())
+    data[data.index(b"(")] = ord("[")
+    p = tmp_path / "header.npz"
+    with zipfile.ZipFile(p, "w") as zf:
+        zf.writestr("trans.npy", bytes(data))
+        for k, v in arrays.items():
+            if k != "trans":
+                b = io.BytesIO()
+                np.save(b, v)
+                zf.writestr(f"{k}.npy", b.getvalue())
+    with pytest.raises(FormatError, match=r"array 'trans': is not a valid .npy array"):
+        kp.read(p)
+    # a kintree_table saved as floats reads (its root entry was written into a read-only buffer)
+    m = body_model_arrays()
+    m["kintree_table"] = m["kintree_table"].astype(np.float64)
+    floats = tmp_path / "float_kintree.npz"
+    np.savez(floats, **m)
+    assert kp.read(path, body_model=floats).positions_known
+    # rotation vectors and translations near the float limit
+    poses = arrays["poses"].copy()
+    poses[3, 6:9] = 1e308  # joint 2, right_hip
+    huge = tmp_path / "huge.npz"
+    write_amass(huge, poses=poses)
+    with pytest.raises(FormatError, match=r"array 'poses': the rotation of joint right_hip at frame 3 is too large"):
+        kp.read(huge)
+    trans = arrays["trans"].copy()
+    trans[5] = 1.7e308
+    far = tmp_path / "far.npz"
+    write_amass(far, trans=trans)
+    with pytest.raises(FormatError, match=r"array 'trans': at frame 5 the pelvis is 1.7e\+308 m away, past 1e\+10 cm"):
+        kp.read(far, body_model=model)
+
+
+def test_fuzz_short_run_finds_only_clean_reads_and_format_errors_in_amass_files():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
+    import fuzz_readers
+
+    s = fuzz_readers.run(["amass"], cases=300, seed=11, jobs=2, timeout=30, memory_mb=2048)["amass"]
+    assert s["cases"] == 300 and s["clean"] + s["format_error"] == 300, s
+    assert s["clean"] > 0 and s["format_error"] > 0

@@ -112,7 +112,8 @@ class NpzArchive:
                 shape, fortran, dtype = npy_format.read_array_header_2_0(fh)
             else:
                 raise ValueError(f"unknown .npy version {version}")
-        except (ValueError, SyntaxError, TypeError, KeyError, OverflowError) as exc:
+        except Exception as exc:  # noqa: BLE001 (numpy parses the header as a Python literal: its
+            # tokenizer and parser raise ValueError, SyntaxError, TokenError, MemoryError on deep nesting, ...)
             raise self.error(f"is not a valid .npy array ({_why(exc)})", name) from None
         if dtype.hasobject:
             raise self.error("holds Python objects (a pickle), which keyposes never loads", name)

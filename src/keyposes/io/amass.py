@@ -41,6 +41,10 @@ __all__ = ["read_amass", "euler_channels", "SMPLX_PARTS"]
 #: The SMPL-X layout's named parts, in the order ``poses`` concatenates them, with their widths.
 SMPLX_PARTS = (("root_orient", 3), ("pose_body", 63), ("pose_jaw", 3), ("pose_eye", 6), ("pose_hand", 90))
 _RATE_NAMES = ("mocap_framerate", "mocap_frame_rate")
+#: Lengths and frame rates past these cannot be measured (the other readers' limits: 1e10 cm,
+#: frame times of 1 us to 1 h): metres times 100 and sums of offsets stay finite below them.
+_MAX_CM = 1e10
+_FPS_RANGE = (1.0 / 3600.0, 1e6)
 #: Euler orders tried per joint: the three cyclic ones, one per middle axis.
 _ORDERS = ("ZXY", "XYZ", "YZX")
 
@@ -85,15 +89,27 @@ def read_amass(path, *, body_model=None, length_unit=None) -> Motion:
         betas = _finite(npz, "betas", _numeric(npz, "betas", None).reshape(-1)) if "betas" in npz else None
         gender = _text(npz, "gender")
         surface = _text(npz, "surface_model_type")
+    _within_reach(npz_path=p, name="trans", a=trans)
     model = _model(body_model, layout, p)
+    offsets = np.zeros((layout.n_joints, 3))
+    root_position = trans
     if model is not None:
         rest = model.rest_joints(betas if betas is not None else np.zeros(0))
-        offsets = rest - np.where(np.array(layout.parents)[:, None] >= 0, rest[np.maximum(layout.parents, 0)], 0.0)
-        root_position = trans + rest[0]
-    else:
-        offsets = np.zeros((layout.n_joints, 3))
-        root_position = trans
-    orders, angles = euler_channels(rotvecs)
+        parents = np.array(layout.parents)
+        with np.errstate(all="ignore"):  # sums near the float limit: checked below
+            offsets = rest - np.where(parents[:, None] >= 0, rest[np.maximum(parents, 0)], 0.0)
+            root_position = trans + rest[0]
+        if not (np.isfinite(rest).all() and np.isfinite(offsets).all()) or np.abs(rest).max() * 100 > _MAX_CM:
+            raise FormatError(f"array 'betas': gives the body model {model.path} joints past {_MAX_CM:g} cm",
+                              path=p)
+        _within_reach(npz_path=p, name="trans", a=root_position)
+    with np.errstate(all="ignore"):  # a rotation vector near the float limit: refused just below
+        orders, angles = euler_channels(rotvecs)
+    if not np.isfinite(angles).all():
+        frame, joint = (int(i) for i in np.argwhere(~np.isfinite(angles))[0][:2])
+        big = float(np.abs(rotvecs[frame, joint]).max())
+        raise FormatError(f"array 'poses': the rotation of joint {layout.names[joint]} at frame {frame} is too "
+                          f"large to be a rotation (a component of {big:.3g} rad)", path=p)
     channels = [tuple(f"{c}rotation" for c in order) for order in orders]
     channels[0] = POSITION_CHANNELS + channels[0]
     skeleton = Skeleton(names=layout.names, parents=np.array(layout.parents), offsets=offsets,
@@ -149,6 +165,16 @@ def euler_channels(rotvecs) -> tuple[list[str], np.ndarray]:
     angles = np.stack([candidates[int(c)][:, k] for k, c in enumerate(choice)], axis=1)
     angles = euler_filter(unwrap_degrees(angles.reshape(n, -1)).reshape(n, j, 3))
     return [_ORDERS[int(c)] for c in choice], angles
+
+
+def _within_reach(*, npz_path: str, name: str, a: np.ndarray) -> None:
+    """Refuse metres past :data:`_MAX_CM` (or not finite), naming the first frame."""
+    with np.errstate(all="ignore"):
+        bad = ~(np.abs(a) <= _MAX_CM / 100.0)
+    if bad.any():
+        frame = int(np.argwhere(bad)[0][0])
+        raise FormatError(f"array {name!r}: at frame {frame} the pelvis is {np.abs(a[frame]).max():.3g} m away, past "
+                          f"{_MAX_CM:g} cm", path=npz_path)
 
 
 def _model(body_model, layout: Layout, path: str) -> BodyModel | None:
@@ -234,8 +260,9 @@ def _rate(npz: NpzArchive) -> float:
     fps = float(a.reshape(-1)[0])
     if not (np.isfinite(fps) and fps > 0):
         raise npz.error(f"is {fps!r}, expected a positive number of frames per second", name)
-    if not np.isfinite(1.0 / fps) or 1.0 / fps <= 0:
-        raise npz.error(f"is {fps!r}, too large a frame rate", name)
+    if not _FPS_RANGE[0] <= fps <= _FPS_RANGE[1]:
+        raise npz.error(f"is {fps:g} frames per second, outside {_FPS_RANGE[0]:.3g} .. {_FPS_RANGE[1]:g}, the "
+                        "range keyposes measures clips in", name)
     return fps
 
 

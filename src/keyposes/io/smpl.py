@@ -147,7 +147,8 @@ class BodyModel:
         """
         b = np.asarray(betas, dtype=np.float64).reshape(-1)
         k = min(b.size, self.n_shape)
-        return self.joints_template + self.joint_dirs[:, :, :k] @ b[:k]
+        with np.errstate(all="ignore"):  # the caller checks the result is finite
+            return self.joints_template + self.joint_dirs[:, :, :k] @ b[:k]
 
 
 def load_body_model(path) -> BodyModel:
@@ -286,12 +287,16 @@ def _body_model(path: str, arrays: dict[str, np.ndarray]) -> BodyModel:
         if kin.dtype.kind not in "iuf" or kin.shape != (2, layout.n_joints):
             raise FormatError(f"array 'kintree_table': has shape {kin.shape}, expected (2, {layout.n_joints})",
                               path=path)
-        parents = np.asarray(kin[0], dtype=np.float64)
+        parents = np.array(kin[0], dtype=np.float64)
         parents[0] = -1  # the root's entry is -1 or 2**32 - 1 depending on who saved it
         if not np.array_equal(parents, layout.parents):
             raise FormatError(f"array 'kintree_table': is not the {layout.name} joint tree", path=path)
-    joints = reg @ v
-    joint_dirs = np.tensordot(reg, dirs, axes=(1, 0))  # (J, 3, S)
+    with np.errstate(all="ignore"):  # values near the float limit: refused just below
+        joints = reg @ v
+        joint_dirs = np.tensordot(reg, dirs, axes=(1, 0))  # (J, 3, S)
+    if not (np.isfinite(joints).all() and np.isfinite(joint_dirs).all()):
+        raise FormatError("array 'J_regressor': regresses joints that are not finite numbers (values too large)",
+                          path=path)
     joints.setflags(write=False)
     joint_dirs.setflags(write=False)
     return BodyModel(path=path, layout=layout, joints_template=joints, joint_dirs=joint_dirs)

@@ -107,6 +107,11 @@ def info_line(s: Mapping[str, Any]) -> str:
     if s["n_joints"] is not None:
         orders = "/".join(s["rotation_orders"]) or "-"
         what = f"{s['n_joints']} joints, {s['n_channels']} channels, rotation orders {orders}"
+        layout = s["meta"].get("layout") if s.get("meta") else None
+        if layout is not None:  # AMASS: the body family, where the bone lengths come from, Z up
+            bones = (f"bone lengths from {s['meta']['body_model']}" if s["meta"].get("body_model")
+                     else "no body model given: no bone lengths")
+            what += f" ({layout}, {bones}, {s['meta'].get('up_axis', 'y')} up)"
     else:
         gaps = s["meta"].get("gaps")
         what = f"{s['n_markers']} markers" + (f" ({sum(gaps.values())} samples missing)" if gaps else "")

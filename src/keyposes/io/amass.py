@@ -36,7 +36,7 @@ from keyposes.io.smpl import BodyModel, Layout, layout_of_width, load_body_model
 from keyposes.motion import POSITION_CHANNELS, Motion, Skeleton
 from keyposes.rotations import euler_filter, quat_to_euler, unwrap_degrees
 
-__all__ = ["read_amass", "euler_channels", "SMPLX_PARTS"]
+__all__ = ["read_amass", "euler_channels", "holds_no_motion", "SMPLX_PARTS"]
 
 #: The SMPL-X layout's named parts, in the order ``poses`` concatenates them, with their widths.
 SMPLX_PARTS = (("root_orient", 3), ("pose_body", 63), ("pose_jaw", 3), ("pose_eye", 6), ("pose_hand", 90))
@@ -134,6 +134,21 @@ def read_amass(path, *, body_model=None, length_unit=None) -> Motion:
         meta["surface_model_type"] = surface
     return Motion(values=values, frame_time=1.0 / fps, skeleton=skeleton, source=p, format="amass",
                   length_unit=unit, cm_per_unit=cm, meta=meta, up_axis="z", positions_known=model is not None)
+
+
+def holds_no_motion(path) -> bool:
+    """Whether ``path`` is an ``.npz`` archive with neither ``poses`` nor the SMPL-X parts
+    (AMASS's per-subject ``shape.npz`` holds only ``betas`` and ``gender``), from the names of
+    its members alone. A file that cannot be opened as a zip is not such a file: reading it
+    gives its error. Folders given to a command leave these out."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(os.fspath(path)) as zf:
+            names = {n[:-4] for n in zf.namelist() if n.endswith(".npy")}
+    except (OSError, zipfile.BadZipFile, ValueError, RuntimeError, NotImplementedError, EOFError):
+        return False
+    return "poses" not in names and not any(part in names for part, _ in SMPLX_PARTS)
 
 
 def euler_channels(rotvecs) -> tuple[list[str], np.ndarray]:

@@ -251,6 +251,7 @@ def test_a_header_declaring_more_data_than_the_member_holds_allocates_nothing(tm
     ({"shapedirs": np.zeros((10, 3, 4))}, r"array 'shapedirs': has shape \(10, 3, 4\), expected \(208, 3, n_shape\)"),
     ({"kintree_table": np.zeros((2, 52), dtype=np.int64)}, r"array 'kintree_table': is not the SMPL\+H joint tree"),
     ({"v_template": np.full((208, 3), np.inf)}, r"array 'v_template': holds values that are not finite"),
+    ({"v_template": np.full((208, 3), 1e307)}, r"array 'v_template': gives joints past 1e\+10 cm"),
 ])
 def test_malformed_body_models(files, tmp_path, change, match):
     path, _, _ = files()

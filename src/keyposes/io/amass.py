@@ -32,7 +32,7 @@ from scipy.spatial.transform import Rotation
 
 from keyposes.errors import FormatError
 from keyposes.io._npz import NpzArchive, open_npz
-from keyposes.io.smpl import BodyModel, Layout, layout_of_width, load_body_model
+from keyposes.io.smpl import MAX_CM, BodyModel, Layout, layout_of_width, load_body_model
 from keyposes.motion import POSITION_CHANNELS, Motion, Skeleton
 from keyposes.rotations import euler_filter, quat_to_euler, unwrap_degrees
 
@@ -41,9 +41,8 @@ __all__ = ["read_amass", "euler_channels", "holds_no_motion", "SMPLX_PARTS"]
 #: The SMPL-X layout's named parts, in the order ``poses`` concatenates them, with their widths.
 SMPLX_PARTS = (("root_orient", 3), ("pose_body", 63), ("pose_jaw", 3), ("pose_eye", 6), ("pose_hand", 90))
 _RATE_NAMES = ("mocap_framerate", "mocap_frame_rate")
-#: Lengths and frame rates past these cannot be measured (the other readers' limits: 1e10 cm,
-#: frame times of 1 us to 1 h): metres times 100 and sums of offsets stay finite below them.
-_MAX_CM = 1e10
+#: Frame rates outside this range cannot be measured (the other readers' limits: frame times
+#: of 1 us to 1 h).
 _FPS_RANGE = (1.0 / 3600.0, 1e6)
 #: Euler orders tried per joint: the three cyclic ones, one per middle axis.
 _ORDERS = ("ZXY", "XYZ", "YZX")
@@ -99,8 +98,8 @@ def read_amass(path, *, body_model=None, length_unit=None) -> Motion:
         with np.errstate(all="ignore"):  # sums near the float limit: checked below
             offsets = rest - np.where(parents[:, None] >= 0, rest[np.maximum(parents, 0)], 0.0)
             root_position = trans + rest[0]
-        if not (np.isfinite(rest).all() and np.isfinite(offsets).all()) or np.abs(rest).max() * 100 > _MAX_CM:
-            raise FormatError(f"array 'betas': gives the body model {model.path} joints past {_MAX_CM:g} cm",
+        if not (np.isfinite(rest).all() and np.isfinite(offsets).all()) or np.abs(rest).max() > MAX_CM / 100.0:
+            raise FormatError(f"array 'betas': gives the body model {model.path} joints past {MAX_CM:g} cm",
                               path=p)
         _within_reach(npz_path=p, name="trans", a=root_position)
     with np.errstate(all="ignore"):  # a rotation vector near the float limit: refused just below
@@ -183,13 +182,13 @@ def euler_channels(rotvecs) -> tuple[list[str], np.ndarray]:
 
 
 def _within_reach(*, npz_path: str, name: str, a: np.ndarray) -> None:
-    """Refuse metres past :data:`_MAX_CM` (or not finite), naming the first frame."""
+    """Refuse metres past :data:`MAX_CM` (or not finite), naming the first frame."""
     with np.errstate(all="ignore"):
-        bad = ~(np.abs(a) <= _MAX_CM / 100.0)
+        bad = ~(np.abs(a) <= MAX_CM / 100.0)
     if bad.any():
         frame = int(np.argwhere(bad)[0][0])
         raise FormatError(f"array {name!r}: at frame {frame} the pelvis is {np.abs(a[frame]).max():.3g} m away, past "
-                          f"{_MAX_CM:g} cm", path=npz_path)
+                          f"{MAX_CM:g} cm", path=npz_path)
 
 
 def _model(body_model, layout: Layout, path: str) -> BodyModel | None:

@@ -36,8 +36,11 @@ from keyposes.errors import FormatError
 from keyposes.io._npz import open_npz
 from keyposes.io._text import read_regular_file
 
-__all__ = ["BODY_JOINTS", "LAYOUTS", "BodyModel", "Layout", "layout_of_width", "load_body_model"]
+__all__ = ["BODY_JOINTS", "LAYOUTS", "MAX_CM", "BodyModel", "Layout", "layout_of_width", "load_body_model"]
 
+#: Lengths past this many cm cannot be measured (the other readers' limit): metres times 100
+#: and sums of offsets stay finite below it.
+MAX_CM = 1e10
 #: The 22 body joints every SMPL-family model shares, in model order.
 BODY_JOINTS = (
     "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2", "left_ankle",
@@ -297,6 +300,8 @@ def _body_model(path: str, arrays: dict[str, np.ndarray]) -> BodyModel:
     if not (np.isfinite(joints).all() and np.isfinite(joint_dirs).all()):
         raise FormatError("array 'J_regressor': regresses joints that are not finite numbers (values too large)",
                           path=path)
+    if np.abs(joints).max() > MAX_CM / 100.0:
+        raise FormatError(f"array 'v_template': gives joints past {MAX_CM:g} cm", path=path)
     joints.setflags(write=False)
     joint_dirs.setflags(write=False)
     return BodyModel(path=path, layout=layout, joints_template=joints, joint_dirs=joint_dirs)

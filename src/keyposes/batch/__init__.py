@@ -148,7 +148,8 @@ def _run_clip(path: str, out: str | None, settings: Settings, reading: Mapping[s
 def run_identity(settings: Settings, reading: Mapping[str, Any]) -> dict[str, Any]:
     """What makes two runs the same: settings, reading options and keyposes version."""
     return {"keyposes": version(), "settings": settings.to_dict(),
-            "reading": {k: (None if v is None else str(v) if k == "asf" else v) for k, v in sorted(reading.items())}}
+            "reading": {k: (None if v is None else str(v) if k in ("asf", "body_model") else v)
+                        for k, v in sorted(reading.items())}}
 
 
 def _resumed(path: Path, out: Path, settings: Settings, reading: Mapping[str, Any]) -> ClipRecord | None:

@@ -75,6 +75,11 @@ def _classify(p: Path) -> str | None:
         return f"cannot be read: {exc.strerror}"
     if not stat.S_ISREG(st.st_mode):
         return f"{_kind(st.st_mode)}, not a regular file"
+    if p.suffix.lower() == ".npz":
+        from keyposes.io.amass import holds_no_motion  # the names of the archive's members, no more
+
+        if holds_no_motion(p):
+            return "an .npz without motion arrays (no poses: AMASS's shape.npz, or a body model)"
     return None
 
 
@@ -137,10 +142,14 @@ def find_inputs(paths: Iterable[str | os.PathLike[str]]) -> Found:
 
 
 def input_files(path: Path, reading: Mapping[str, Any]) -> list[Path]:
-    """The files a clip is read from: the clip, and for an ``.amc`` its ``.asf`` skeleton.
+    """The files a clip is read from: the clip, for an ``.amc`` its ``.asf`` skeleton, for an
+    AMASS ``.npz`` the body model given (so a changed model is a changed input).
 
     Raises ``FormatError`` when an ``.amc`` has no skeleton beside it (and none is given).
     """
+    if path.suffix.lower() == ".npz":
+        model = reading.get("body_model")
+        return [path] if model is None else [path, Path(model)]
     if path.suffix.lower() != ".amc":
         return [path]
     asf = reading.get("asf")

@@ -122,11 +122,15 @@ class SummaryBuilder:
         if rec.status == "resumed":
             self.skipped.append({"source": rec.source, "reason": rec.reason})
         row = rec.row
-        self._pmax.append(float(row["position_max_cm"]))
+        known = row["position_max_cm"] is not None  # None: a clip without bone lengths (AMASS, no body model)
+        if known:
+            self._pmax.append(float(row["position_max_cm"]))
         self._mae.append(float(row["mae"]))
         self.n_frames += int(row["n_frames_used"])
         self.n_keys += int(row["n_keys"])
         self.seconds += float(row.get("seconds") or 0.0)
+        if not known:  # no cm error to rank it by: not among the worst
+            return
         item = (float(row["position_max_cm"]), len(self._pmax), dict(row))
         if len(self._worst) < WORST:
             heapq.heappush(self._worst, item)
@@ -173,7 +177,9 @@ def summary_lines(summary: Mapping[str, Any]) -> list[str]:
              f"{s['n_keys']} keys of {s['n_frames']} frames"
              + (f"; worst joint error per clip: median {pm['50']:.3g} cm, max {pm['100']:.3g} cm "
                 f"({worst['source']} frame {worst['position_max_frame']}, {worst['position_max_joint']})"
-                if worst else "")]
+                if worst else "")
+             + (f"; no joint position errors (no bone lengths: --body-model); MAE per clip: median "
+                f"{s['mae_percentiles']['50']:.3g}" if not worst and s["mae_percentiles"]["50"] is not None else "")]
     lines += [f"failed ({f['exit_kind']}): {f['source']}: {f['error']}" for f in s["failed"]]
     lines += [f"skipped: {k['source']}: {k['reason']}" for k in s["skipped"] if not k["reason"].startswith("resumed")]
     return lines

@@ -24,8 +24,8 @@ from keyposes.selection.curves import KINDS
 from keyposes.settings import REBUILDS, Settings, check_frames, frame_range
 from keyposes.units import UNITS
 
-FILE_HELP = ("a BVH file, an .amc file (with its .asf beside it) or a C3D file; a folder stands for every such "
-             "file under it (keyposes' own .rebuilt.bvh outputs left out)")
+FILE_HELP = ("a BVH file, an .amc file (with its .asf beside it), a C3D file or an AMASS .npz; a folder stands "
+             "for every such file under it (keyposes' own .rebuilt.bvh outputs left out)")
 EMBEDDING_OPTIONS = (
     "perplexity", "learning_rate", "early_exaggeration", "early_exaggeration_iter", "max_iter", "n_jobs",
     "stride", "max_frames",
@@ -56,6 +56,7 @@ def reading(args: argparse.Namespace) -> dict[str, Any]:
         "asf": getattr(args, "asf", None),
         "length_unit": getattr(args, "length_unit", None),
         "allow_truncated": getattr(args, "allow_truncated", False),
+        "body_model": getattr(args, "body_model", None),
     }
 
 
@@ -216,6 +217,10 @@ def add_reading(p: argparse.ArgumentParser) -> None:
                         "(default: detected from the skeleton's height)")
     p.add_argument("--asf", default=None, metavar="SKELETON",
                    help="the .asf skeleton of the .amc files given (default: the .asf beside each .amc)")
+    p.add_argument("--body-model", default=None, metavar="MODEL",
+                   help="AMASS .npz motions: your SMPL / SMPL+H / SMPL-X model file of the same layout (.npz, or a "
+                        ".pkl without chumpy), which gives the bones their lengths (default: none, so keys are chosen "
+                        "in rotation space and no joint position error is reported)")
     p.add_argument("--allow-truncated", action="store_true",
                    help="read the motion lines a BVH file has when it has fewer than its Frames: line "
                         "declares, with a warning (default: an error)")

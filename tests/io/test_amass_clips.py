@@ -218,3 +218,22 @@ def test_poses_and_player_of_a_z_up_clip_stand_upright(with_model):
     ax = plot.plot_poses(ex)
     segs = np.concatenate([c.get_segments() for c in ax.collections if c.get_gid() == "pose"])
     assert np.ptp(segs[..., 1]) > 100.0
+
+
+def test_the_khronos_validator_passes_the_gltf_of_an_amass_clip(with_model, tmp_path):
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[2]
+    if shutil.which("node") is None or not (repo / "tools" / "gltf_validator" / "node_modules").is_dir():
+        pytest.skip("node or the glTF validator (tools/gltf_validator) is absent")
+    files = [tmp_path / "linear.glb", tmp_path / "cubic.gltf"]
+    export(with_model, [0, 20, 45, 90, 119], files[0])
+    export(with_model, [0, 20, 45, 90, 119], files[1], interpolation="cubic")
+    proc = subprocess.run(["node", str(repo / "tools" / "validate_gltf.mjs"), *map(str, files)], capture_output=True,
+                          text=True, timeout=600)
+    reports = [json.loads(line) for line in proc.stdout.splitlines() if line.strip()]
+    assert len(reports) == 2, proc.stderr
+    for report in reports:
+        assert report["errors"] == 0 and report["warnings"] == 0, report["issues"][:5]

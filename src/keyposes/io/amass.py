@@ -34,7 +34,7 @@ from keyposes.errors import FormatError
 from keyposes.io._npz import NpzArchive, open_npz
 from keyposes.io.smpl import MAX_CM, BodyModel, Layout, layout_of_width, load_body_model
 from keyposes.motion import POSITION_CHANNELS, Motion, Skeleton
-from keyposes.rotations import euler_filter, quat_to_euler, unwrap_degrees
+from keyposes.rotations import AXES, euler_filter, quat_to_euler, quat_to_matrix, unwrap_degrees
 
 __all__ = ["read_amass", "euler_channels", "holds_no_motion", "SMPLX_PARTS"]
 
@@ -173,10 +173,16 @@ def euler_channels(rotvecs) -> tuple[list[str], np.ndarray]:
     n, j = r.shape[:2]
     xyzw = Rotation.from_rotvec(r.reshape(-1, 3)).as_quat()
     q = xyzw[:, [3, 0, 1, 2]].reshape(n, j, 4)
-    candidates = [quat_to_euler(q, order) for order in _ORDERS]
-    worst_middle = np.stack([np.abs(a[..., 1]).max(axis=0) for a in candidates])  # (3, n_joints)
+    # The middle angle b of a cyclic order "ijk" has sin b = R[i, k] (keyposes.rotations), and |b|
+    # grows with |sin b|: the order kept is the one whose largest |R[i, k]| over the clip is least.
+    m = quat_to_matrix(q)
+    worst_middle = np.stack([np.abs(m[..., AXES[o[0]], AXES[o[2]]]).max(axis=0) for o in _ORDERS])  # (3, n_joints)
     choice = np.argmin(worst_middle, axis=0)
-    angles = np.stack([candidates[int(c)][:, k] for k, c in enumerate(choice)], axis=1)
+    angles = np.empty((n, j, 3))
+    for c, order in enumerate(_ORDERS):
+        joints = choice == c
+        if joints.any():
+            angles[:, joints] = quat_to_euler(q[:, joints], order)
     angles = euler_filter(unwrap_degrees(angles.reshape(n, -1)).reshape(n, j, 3))
     return [_ORDERS[int(c)] for c in choice], angles
 

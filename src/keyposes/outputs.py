@@ -111,7 +111,8 @@ def info_line(s: Mapping[str, Any]) -> str:
         if layout is not None:  # AMASS: the body family, where the bone lengths come from, Z up
             bones = (f"bone lengths from {s['meta']['body_model']}" if s["meta"].get("body_model")
                      else "no body model given: no bone lengths")
-            what += f" ({layout}, {bones}, {s['meta'].get('up_axis', 'y')} up)"
+            gender = f"{s['meta']['gender']}, " if s["meta"].get("gender") else ""
+            what += f" ({layout}, {gender}{bones}, {s['meta'].get('up_axis', 'y')} up)"
     else:
         gaps = s["meta"].get("gaps")
         what = f"{s['n_markers']} markers" + (f" ({sum(gaps.values())} samples missing)" if gaps else "")

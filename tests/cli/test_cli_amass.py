@@ -39,7 +39,7 @@ def test_info_names_the_layout_and_where_the_bones_come_from(capsys, amass):
     root, model = amass
     clip = root / "01" / "01_01_poses.npz"
     code, out, _ = run(capsys, "info", clip)
-    assert code == 0 and "amass, 70 frames at 60 fps" in out and "SMPL+H, no body model given" in out
+    assert code == 0 and "amass, 70 frames at 60 fps" in out and "SMPL+H, female, no body model given" in out
     code, out, _ = run(capsys, "info", clip, "--body-model", model, "--json")
     (rec,) = json.loads(out)
     assert code == 0 and rec["n_joints"] == 52 and rec["meta"]["body_model"] == str(model)

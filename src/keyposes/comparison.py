@@ -178,6 +178,13 @@ def compare(
                 if "quaternions" in SELECTORS[m].needs:
                     skipped[m] = "it needs joint rotations, and marker data has none"
             methods = [m for m in methods if m not in skipped]
+        if not clip.positions_known:
+            # no bone lengths (AMASS without a body model): the joint positions are the root's path
+            for m in methods:
+                needs = SELECTORS[m].needs
+                if "positions" in needs and "quaternions" not in needs:
+                    skipped[m] = "it needs joint positions, and the clip has no bone lengths (--body-model)"
+            methods = [m for m in methods if m not in skipped]
         names = method_names(methods, embeddings)
         if not names:
             raise SettingsError("no method left to compare")

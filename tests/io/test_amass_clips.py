@@ -102,6 +102,12 @@ def test_comparison_table_and_csv_leave_the_cm_columns_blank(without_model):
     assert all(",,," in r for r in csv_rows)
 
 
+def test_a_comparison_without_bone_lengths_leaves_out_the_methods_that_need_them(without_model):
+    cmp = compare(without_model, methods=["uniform", "saliency", "quaternion"], embeddings=[],
+                  settings=kp.Settings(budget=kp.Budget(n_keys=6)))
+    assert list(cmp.results) == ["uniform", "quaternion"] and "no bone lengths" in cmp.skipped["saliency"]
+
+
 def test_turned_to_y_up_every_joint_is_turned(with_model):
     turned = y_up_motion(with_model)
     assert turned.up_axis == "y" and y_up_motion(turned) is turned

@@ -73,7 +73,8 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=MAX_POSES, per_row=None, stre
     from matplotlib.lines import Line2D
 
     if not ex.clip.positions_known:
-        raise SettingsError(f"the poses figure draws joint positions; {NO_POSITIONS}")
+        where = f"{ex.result.source}: " if ex.result.source else ""
+        raise SettingsError(f"{where}the poses figure draws joint positions; {NO_POSITIONS}")
     P = np.asarray(ex.positions, dtype=float)
     # Marker data (C3D) has no skeleton: its poses are drawn as points, made y up first
     # (C3D files are often z up; BVH is y up by definition).

@@ -16,10 +16,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from keyposes import metrics
-from keyposes.clip import Clip
+from keyposes.clip import NO_POSITIONS, Clip
 from keyposes.contacts import Contacts, clip_contacts
 from keyposes.errors import SettingsError
-from keyposes.foot_skate import skate_errors
+from keyposes.foot_skate import SKATE_FIELDS, skate_errors
 from keyposes.reconstruction import MODES, interpolate, rebuilt_positions
 
 __all__ = ["Evaluation", "error_of_keys", "evaluate"]
@@ -38,10 +38,12 @@ class Evaluation:
     channel_error : ndarray of shape (n_frames,)
         Mean absolute channel error of each frame (degrees and file units).
     position_error : ndarray of shape (n_frames,)
-        Mean joint position error of each frame, centimetres.
+        Mean joint position error of each frame, centimetres (NaN where ``clip.positions_known``
+        is False).
     errors : dict
         :func:`keyposes.metrics.channel_errors` and :func:`~keyposes.metrics.position_errors`
-        merged; frames are clip rows, the worst channel a column index.
+        merged; frames are clip rows, the worst channel a column index; the position entries
+        are None for a clip whose positions are not known.
     """
 
     rebuilt_channels: NDArray[np.float64]
@@ -84,14 +86,20 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", contacts: C
     X_r = interpolate(clip.channels, keys)
     P_r = rebuilt_positions(clip, keys, mode=rebuild)
     errors = metrics.channel_errors(clip.channels, X_r, clip.rotation_columns)
-    errors.update(metrics.position_errors(clip.positions, P_r, clip.joint_names))
-    contacts = clip_contacts(clip) if contacts is None else contacts
-    errors.update(skate_errors(contacts, clip.positions, P_r, clip.fps))
+    if clip.positions_known:
+        errors.update(metrics.position_errors(clip.positions, P_r, clip.joint_names))
+        position_error = metrics.position_distances(clip.positions, P_r).mean(axis=1)
+        contacts = clip_contacts(clip) if contacts is None else contacts
+        errors.update(skate_errors(contacts, clip.positions, P_r, clip.fps))
+    else:  # no bone lengths: no position or foot error to report (None in the record, NaN per frame)
+        errors.update(dict.fromkeys(metrics.POSITION_ERROR_FIELDS))
+        errors.update(dict.fromkeys(SKATE_FIELDS))
+        position_error = np.full(clip.n_frames, np.nan)
     return Evaluation(
         rebuilt_channels=X_r,
         rebuilt_positions=P_r,
         channel_error=metrics.frame_channel_error(clip.channels, X_r, clip.rotation_columns),
-        position_error=metrics.position_distances(clip.positions, P_r).mean(axis=1),
+        position_error=position_error,
         errors=errors,
     )
 
@@ -121,6 +129,9 @@ def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp",
 
         return scaled
     if measure in metrics.POSITION_MEASURES:
+        if not clip.positions_known:
+            raise SettingsError(f"error measure {measure}: {NO_POSITIONS}; or budget a channel measure "
+                                "(--error-measure mae or max_abs)")
 
         def error(keys: NDArray[np.int64]) -> float:
             P_r = rebuilt_positions(clip, keys, mode=rebuild)

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from keyposes.clip import NO_POSITIONS
 from keyposes.comparison import Comparison
 from keyposes.errors import OutputError, SettingsError
 from keyposes.io._atomic import atomic_write_text, same_file
@@ -106,6 +107,12 @@ def info_line(s: Mapping[str, Any]) -> str:
     if s["n_joints"] is not None:
         orders = "/".join(s["rotation_orders"]) or "-"
         what = f"{s['n_joints']} joints, {s['n_channels']} channels, rotation orders {orders}"
+        layout = s["meta"].get("layout") if s.get("meta") else None
+        if layout is not None:  # AMASS: the body family, where the bone lengths come from, Z up
+            bones = (f"bone lengths from {s['meta']['body_model']}" if s["meta"].get("body_model")
+                     else "no body model given: no bone lengths")
+            gender = f"{s['meta']['gender']}, " if s["meta"].get("gender") else ""
+            what += f" ({layout}, {gender}{bones}, {s['meta'].get('up_axis', 'y')} up)"
     else:
         gaps = s["meta"].get("gaps")
         what = f"{s['n_markers']} markers" + (f" ({sum(gaps.values())} samples missing)" if gaps else "")
@@ -135,9 +142,10 @@ def summary_line(r: Result) -> str:
         f"{r.source}: {r.n_keys} keys of {r.n_frames_used} frames "
         f"({100 * r.compression_ratio:.2f} %), {r.method}{emb}; "
         f"MAE {e.mae:.4g}, RMSE {e.rmse:.4g}, max {e.max_abs:.4g} ({e.max_abs_channel} at frame {e.max_abs_frame}); "
-        f"{point_word(r.format)} {e.position_mean_cm:.3g} cm mean, {e.position_p99_cm:.3g} cm p99, "
-        f"{e.position_max_cm:.3g} cm max ({e.position_max_joint} at frame {e.position_max_frame}); "
-        f"{skate_text(e)}{r.seconds:.2f} s"
+        + (f"{point_word(r.format)} {e.position_mean_cm:.3g} cm mean, {e.position_p99_cm:.3g} cm p99, "
+           f"{e.position_max_cm:.3g} cm max ({e.position_max_joint} at frame {e.position_max_frame}); "
+           if e.positions_known else f"{NO_POSITIONS}; ")
+        + f"{skate_text(e)}{r.seconds:.2f} s"
     )
 
 
@@ -151,6 +159,11 @@ def skate_text(e: Any) -> str:
         return ""
     return (f"feet: skate {_opt(e.skate_cm, '.3g')} cm/frame, stance drift {_opt(e.stance_drift_max_cm, '.3g')} cm "
             f"max, skating ratio {e.skating_ratio:.3f} (original {e.skating_ratio_original:.3f}); ")
+
+
+def _cm(value: float | None) -> str:
+    """A cm column of the comparison table; ``-`` where the positions are not known."""
+    return f"{'-':>9}" if value is None else f"{value:>9.3f}"
 
 
 def comparison_table(comparisons: Sequence[Comparison]) -> str:
@@ -167,8 +180,8 @@ def comparison_table(comparisons: Sequence[Comparison]) -> str:
             r = ex.result.row()
             lines.append(
                 f"  {name:<16}{r['n_keys']:>6}{100 * r['compression_ratio']:>9.2f}{r['mae']:>10.4f}{r['rmse']:>10.4f}"
-                f"{r['max_abs']:>10.3f}{r['position_mean_cm']:>9.3f}{r['position_p99_cm']:>9.3f}"
-                f"{r['position_max_cm']:>9.3f}{_opt(r['skate_cm'], '.3f'):>7}{_opt(r['stance_drift_max_cm'], '.2f'):>7}"
+                f"{r['max_abs']:>10.3f}{_cm(r['position_mean_cm'])}{_cm(r['position_p99_cm'])}"
+                f"{_cm(r['position_max_cm'])}{_opt(r['skate_cm'], '.3f'):>7}{_opt(r['stance_drift_max_cm'], '.2f'):>7}"
                 f"{_opt(r['skating_ratio'], '.3f'):>8}{r['seconds']:>8.2f}"
             )
         first_row = next(iter(c.results.values()), None)
@@ -183,6 +196,8 @@ def comparison_table(comparisons: Sequence[Comparison]) -> str:
         "mean horizontal slide per frame where the original is in contact (cm, PhysDiff's); drift, the largest "
         "distance from the original's planted foot joint (cm); skating, GMD's skating ratio ('-': no feet)."
     )
+    if any(not ex.result.errors.positions_known for c in comparisons for ex in c.results.values()):
+        lines.append(f"cm '-': {NO_POSITIONS}.")
     lines.append(
         "'optimal' minimises the total squared channel error of the linear rebuild at this count, so no row has a "
         "smaller RMSE; its MAE need not be the smallest."

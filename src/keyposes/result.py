@@ -76,6 +76,9 @@ class Errors:
     skating_ratio, skating_ratio_original : float or None
         GMD's skating ratio (:func:`keyposes.foot_skate.skating_ratio`) of the rebuild and of
         the original, fractions of the frame pairs.
+
+    The five position entries are ``None`` (null in JSON) for a clip whose joint positions
+    are not known (AMASS read without a body model): see :attr:`positions_known`.
     """
 
     mae: float
@@ -83,11 +86,11 @@ class Errors:
     max_abs: float
     max_abs_frame: int
     max_abs_channel: str
-    position_mean_cm: float
-    position_p99_cm: float
-    position_max_cm: float
-    position_max_frame: int
-    position_max_joint: str
+    position_mean_cm: float | None
+    position_p99_cm: float | None
+    position_max_cm: float | None
+    position_max_frame: int | None
+    position_max_joint: str | None
     skate_cm: float | None = None
     stance_drift_max_cm: float | None = None
     skating_ratio: float | None = None
@@ -115,10 +118,15 @@ class Errors:
             max_abs_frame=int(e["max_abs_frame"]) + clip.start, max_abs_channel=str(channel),
             position_mean_cm=e["position_mean_cm"], position_p99_cm=e["position_p99_cm"],
             position_max_cm=e["position_max_cm"],
-            position_max_frame=int(e["position_max_frame"]) + clip.start,
-            position_max_joint=str(e["position_max_joint"]),
+            position_max_frame=None if e["position_max_frame"] is None else int(e["position_max_frame"]) + clip.start,
+            position_max_joint=None if e["position_max_joint"] is None else str(e["position_max_joint"]),
             **{k: (None if e.get(k) is None else float(e[k])) for k in SKATE_FIELDS},
         )
+
+    @property
+    def positions_known(self) -> bool:
+        """Whether joint position errors were measured (False: the clip has no bone lengths)."""
+        return self.position_max_cm is not None
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

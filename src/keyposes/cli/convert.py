@@ -6,13 +6,15 @@ import argparse
 from pathlib import Path
 
 from keyposes.cli import _options as o
+from keyposes.clip import NO_POSITIONS
 from keyposes.errors import SettingsError
 from keyposes.io import write
 
 
 def add(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("convert", help="BVH to BVH, or ASF + AMC to BVH")
-    p.add_argument("inputs", nargs="+", metavar="INPUT", help="a BVH file, or an .asf and an .amc file")
+    p = sub.add_parser("convert", help="BVH to BVH, ASF + AMC to BVH, or AMASS .npz (with --body-model) to BVH")
+    p.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="a BVH file, an .asf and an .amc file, or an AMASS .npz (turned to y up)")
     p.add_argument("-o", "--output", required=True, help="the BVH file to write (never one of the inputs)")
     o.add_reading(p)
     p.set_defaults(func=run)
@@ -31,6 +33,8 @@ def run(args: argparse.Namespace) -> int:
     motion = o.cut(motion, args)
     if motion.skeleton is None:
         raise SettingsError(f"{motion.source}: marker data has no skeleton and cannot be written as BVH")
+    if not motion.positions_known:
+        raise SettingsError(f"{motion.source}: a BVH needs the bones' lengths; {NO_POSITIONS}")
     o.out_folder(out.parent)
     write(motion, out)
     o.say(f"wrote {out} ({motion.n_frames} frames, {motion.skeleton.n_joints} joints)")

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from keyposes.budget import Budget, check_n_keys, n_keys_for_rate
-from keyposes.clip import Clip
+from keyposes.clip import NO_POSITIONS, Clip
 from keyposes.errors import SettingsError
 from keyposes.options import check
 from keyposes.selection import curves, greedy, optimal, quaternion, saliency, uniform
@@ -156,6 +156,10 @@ def inputs_for(clip: Clip, method: str, *, features: str = "channels",
         raise SettingsError(f"method {method!r} needs an embedding of the frames")
     if "quaternions" in needs and clip.quaternions is None:
         raise SettingsError(f"method {method!r} needs joint rotations, and marker data has none")
+    if "positions" in needs and "quaternions" not in needs and not clip.positions_known:
+        # (a selector that needs the rotations takes only the root's path from the positions,
+        # which such a clip has: the quaternion distance)
+        raise SettingsError(f"method {method!r} needs joint positions; {NO_POSITIONS}")
     return Inputs(
         n_frames=clip.n_frames,
         fps=clip.fps,

@@ -57,9 +57,10 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp") -> Evaluati
     clip : Clip
     keys : array_like of int, shape (n_keys,)
         Sorted unique clip rows, the first and last included.
-    rebuild : {"slerp", "linear"}
-        Joint positions from slerped joint rotations (what an animation system plays) or
-        from forward kinematics of the linearly rebuilt channels.
+    rebuild : {"slerp", "nlerp", "euler", "linear"}
+        Joint positions from slerped joint rotations (glTF engines, USD), nlerped ones
+        (Blender's quaternion curves), or forward kinematics of the linearly rebuilt channels
+        (``"euler"`` = ``"linear"``: Euler curves).
 
     Returns
     -------

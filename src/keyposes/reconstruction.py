@@ -1,12 +1,16 @@
 """Rebuild a clip from its key frames.
 
-Two rebuilds:
+Three rebuilds, one per way a target plays keys (``MODES``):
 
-* ``"linear"`` (the paper's): every channel linearly interpolated between the keys around
-  it, rotation channels in their unwrapped form, so an angle going 179 -> 181 is not
-  interpolated the long way round through 0.
-* ``"slerp"`` (what an animation system plays): each joint's local rotation slerped between
-  the keys, position channels linearly interpolated.
+* ``"slerp"`` (glTF viewers and engines that follow the specification, USD): each joint's
+  local rotation slerped between the keys, position channels linearly interpolated.
+* ``"nlerp"`` (Blender's quaternion F-curves, Unity's animation curves: every component of
+  the quaternion keys blended on its own, then normalised): each joint's local rotation
+  ``normalize((1 - a) q_i + a q_j)`` (shorter arc), position channels linearly interpolated.
+* ``"euler"`` (targets that interpolate Euler channels, e.g. Blender's Euler F-curves of a BVH
+  import): every channel linearly interpolated between the keys around it, rotation channels
+  in their unwrapped form, so an angle going 179 -> 181 is not interpolated the long way round
+  through 0. This is the paper's rebuild; ``"linear"`` is its older name, the same rebuild.
 
 Rebuilt rotation channels written back into a :class:`Motion` are put in the same turn (and,
 for slerp, the same Euler branch) as the original frame's value: the linear rebuild takes
@@ -24,11 +28,30 @@ from keyposes.clip import Clip
 from keyposes.features import unwrapped_channels
 from keyposes.kinematics import _world_block, local_quaternions, local_translations
 from keyposes.motion import ROTATION_CHANNELS, Motion, Skeleton
-from keyposes.rotations import euler_to_quat, quat_to_euler, slerp
+from keyposes.rotations import euler_to_quat, nlerp, quat_to_euler, slerp
 
-__all__ = ["MODES", "check_keys", "interpolate", "slerp_interpolate", "reconstruct", "rebuilt_positions"]
+__all__ = ["MODES", "QUATERNION_MODES", "check_keys", "describe_mode", "interpolate", "slerp_interpolate", "nlerp_interpolate",
+           "reconstruct", "rebuilt_positions"]
 
-MODES = ("linear", "slerp")
+#: Every rebuild: ``"linear"`` and ``"euler"`` are the same (channels interpolated linearly).
+MODES = ("linear", "slerp", "nlerp", "euler")
+#: The rebuilds that blend joint rotations as quaternions (the others blend Euler channels).
+QUATERNION_MODES = ("slerp", "nlerp")
+_BLEND = {"slerp": slerp, "nlerp": nlerp}
+
+
+def describe_mode(mode: str, *, skeleton: bool = True) -> str:
+    """How a rebuild blends between keys, in words (reports and plot titles)."""
+    if skeleton and mode == "slerp":
+        return "slerp of the joint rotations"
+    if skeleton and mode == "nlerp":
+        return "nlerp of the joint rotations (each quaternion component blended, then normalised)"
+    return "linear interpolation of the channels" if skeleton else "linear interpolation"
+
+
+def _check_mode(mode: str) -> None:
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
 
 
 def check_keys(keys, n_frames: int) -> np.ndarray:
@@ -84,10 +107,11 @@ def _lerp_rows(X, keys, seg, a, s, is_key):
     return out
 
 
-def _slerp_rows(q, keys, seg, a, s, is_key):
-    """Rows ``s`` of the slerp rebuild, key rows exactly as in ``q``."""
+def _slerp_rows(q, keys, seg, a, s, is_key, mode="slerp"):
+    """Rows ``s`` of the slerp (or nlerp) rebuild, key rows exactly as in ``q``."""
     sg = seg[s]
-    out = slerp(q[keys[sg]], q[keys[np.minimum(sg + 1, len(keys) - 1)]], a[s].reshape((-1,) + (1,) * (q.ndim - 2)))
+    blend = _BLEND[mode]
+    out = blend(q[keys[sg]], q[keys[np.minimum(sg + 1, len(keys) - 1)]], a[s].reshape((-1,) + (1,) * (q.ndim - 2)))
     k = is_key[s]
     if k.any():
         out[k] = q[s][k]
@@ -125,13 +149,14 @@ def interpolate(X, keys) -> np.ndarray:
     return out
 
 
-def slerp_interpolate(q, keys) -> np.ndarray:
-    """Rebuild rotations by slerp between the key rows around each row.
+def slerp_interpolate(q, keys, *, mode: str = "slerp") -> np.ndarray:
+    """Rebuild rotations by slerp (or nlerp) between the key rows around each row.
 
     Parameters
     ----------
     q : array_like of shape (n_frames, ..., 4), (w, x, y, z)
     keys : array_like of int, shape (n_keys,)
+    mode : {"slerp", "nlerp"}
 
     Returns
     -------
@@ -139,14 +164,21 @@ def slerp_interpolate(q, keys) -> np.ndarray:
         Unit quaternions; key rows exactly as in ``q``. Computed in blocks of
         :data:`BLOCK_FRAMES` rows.
     """
+    if mode not in QUATERNION_MODES:
+        raise ValueError(f"unknown rotation blend {mode!r}; choose one of {', '.join(QUATERNION_MODES)}")
     q = np.asarray(q, dtype=np.float64)
     keys = check_keys(keys, q.shape[0])
     seg, a = _segments(keys, q.shape[0])
     is_key = _key_mask(keys, q.shape[0])
     out = np.empty_like(q)
     for s in _blocks(q.shape[0]):
-        out[s] = _slerp_rows(q, keys, seg, a, s, is_key)
+        out[s] = _slerp_rows(q, keys, seg, a, s, is_key, mode)
     return out
+
+
+def nlerp_interpolate(q, keys) -> np.ndarray:
+    """Rebuild rotations by nlerp between the key rows around each row (see :func:`slerp_interpolate`)."""
+    return slerp_interpolate(q, keys, mode="nlerp")
 
 
 def _restrict_to_channels(q, skeleton: Skeleton) -> np.ndarray:
@@ -187,10 +219,11 @@ def reconstruct(motion: Motion, keys, *, mode: str = "linear") -> Motion:
     motion : Motion
     keys : array_like of int, shape (n_keys,)
         Sorted, unique row indices into ``motion.values`` holding 0 and ``n_frames - 1``.
-    mode : {"linear", "slerp"}
-        ``"linear"``: unwrapped channels interpolated linearly. ``"slerp"``: each joint's
-        rotation slerped, position channels interpolated linearly, rotations written back as
-        Euler angles in each joint's own order. Marker data is always interpolated linearly.
+    mode : {"linear", "slerp", "nlerp", "euler"}
+        ``"euler"`` (= ``"linear"``): unwrapped channels interpolated linearly. ``"slerp"`` /
+        ``"nlerp"``: each joint's rotation slerped / nlerped, position channels interpolated
+        linearly, rotations written back as Euler angles in each joint's own order. Marker
+        data is always interpolated linearly.
 
     Returns
     -------
@@ -207,14 +240,13 @@ def reconstruct(motion: Motion, keys, *, mode: str = "linear") -> Motion:
     >>> rebuilt.values.shape == motion.values.shape, bool((rebuilt.values[100] == motion.values[100]).all())
     (True, True)
     """
-    if mode not in MODES:
-        raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
+    _check_mode(mode)
     keys = check_keys(keys, motion.n_frames)
     linear = _linear_values(motion, keys)
-    if mode == "linear" or motion.skeleton is None:
+    if mode not in QUATERNION_MODES or motion.skeleton is None:
         return motion.replace(values=linear)
     skeleton = motion.skeleton
-    q = slerp_interpolate(local_quaternions(motion), keys)
+    q = slerp_interpolate(local_quaternions(motion), keys, mode=mode)
     values = linear.copy()
     starts = skeleton.channel_offsets()
     for j in range(skeleton.n_joints):
@@ -241,21 +273,20 @@ def rebuilt_positions(clip: Clip, keys, *, mode: str = "slerp") -> np.ndarray:
         From :func:`keyposes.features.make_clip`.
     keys : array_like of int, shape (n_keys,)
         Sorted, unique row indices into the clip holding 0 and ``clip.n_frames - 1``.
-    mode : {"slerp", "linear"}
-        ``"linear"``: forward kinematics of the linearly rebuilt (unwrapped) channels.
-        ``"slerp"``: forward kinematics of slerped joint rotations and linearly rebuilt
-        position channels (for a joint with fewer than three rotation channels, the slerped
-        rotation as those channels can express it, so that this is the forward kinematics of
-        ``reconstruct(..., mode="slerp")``). Marker data: the marker positions interpolated
-        linearly.
+    mode : {"slerp", "nlerp", "euler", "linear"}
+        ``"euler"`` (= ``"linear"``): forward kinematics of the linearly rebuilt (unwrapped)
+        channels. ``"slerp"`` / ``"nlerp"``: forward kinematics of slerped / nlerped joint
+        rotations and linearly rebuilt position channels (for a joint with fewer than three
+        rotation channels, the blended rotation as those channels can express it, so that this
+        is the forward kinematics of ``reconstruct(..., mode=mode)``). Marker data: the marker
+        positions interpolated linearly.
 
     Returns
     -------
     ndarray of shape (n_frames, n_joints, 3)
         Centimetres, like ``clip.positions``; key frames equal ``clip.positions``.
     """
-    if mode not in MODES:
-        raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
+    _check_mode(mode)
     keys = check_keys(keys, clip.n_frames)
     if clip.quaternions is None:
         return interpolate(clip.positions, keys)
@@ -273,10 +304,10 @@ def rebuilt_positions(clip: Clip, keys, *, mode: str = "slerp") -> np.ndarray:
     for s in _blocks(n):
         channels = _lerp_rows(clip.channels, keys, seg, a, s, is_key)
         translations = local_translations(carrier, channels)
-        if mode == "linear":
+        if mode not in QUATERNION_MODES:
             q = local_quaternions(carrier, channels)
         else:
-            q = _restrict_to_channels(_slerp_rows(clip.quaternions, keys, seg, a, s, is_key), skeleton)
+            q = _restrict_to_channels(_slerp_rows(clip.quaternions, keys, seg, a, s, is_key, mode), skeleton)
         out[s] = _world_block(q, translations, skeleton.parents)[1].transpose(2, 0, 1) * cm
     out[keys] = clip.positions[keys]
     return out

@@ -247,9 +247,9 @@ def _png_data_uri(fig, dpi=90) -> str:
 
 def _rebuild_words(ex: Extraction) -> str:
     """How the positions of ``ex`` were rebuilt, in words."""
-    if ex.result.settings.rebuild == "slerp" and ex.clip.skeleton is not None:
-        return "slerp of the joint rotations between keys"
-    return "linear interpolation between keys"
+    from keyposes.reconstruction import describe_mode
+
+    return describe_mode(ex.result.settings.rebuild, skeleton=ex.clip.skeleton is not None) + " between keys"
 
 
 def _figures(clip: _Clip, *, max_poses: int):

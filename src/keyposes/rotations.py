@@ -36,6 +36,7 @@ __all__ = [
     "euler_to_quat",
     "quat_to_euler",
     "slerp",
+    "nlerp",
     "make_continuous",
     "unwrap_degrees",
     "quat_angle",
@@ -313,6 +314,35 @@ def slerp(q0, q1, t) -> np.ndarray:
     w0 = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
     w1 = np.where(small, t, np.sin(t * theta) / safe)
     return quat_normalize(w0 * q0 + w1 * q1)
+
+
+def nlerp(q0, q1, t) -> np.ndarray:
+    """Normalised linear interpolation along the shorter arc: ``normalize((1 - t) q0 + t q1)``.
+
+    What an engine plays when it blends the four components of quaternion keys independently
+    and normalises the result (Blender's quaternion F-curves, Unity's animation curves). It
+    follows the same great-circle arc as :func:`slerp`, not at constant speed: slower near the
+    keys, faster in the middle (see ``docs/selectors.md``, the nlerp bound).
+
+    Parameters
+    ----------
+    q0, q1 : array_like of shape (..., 4), (w, x, y, z)
+        Unit quaternions; ``q1`` is negated where ``<q0, q1> < 0`` so the path is the short one
+        (then ``(1 - t) q0 + t q1`` never passes through 0).
+    t : float or array_like of shape (...)
+        0 gives ``q0``, 1 gives ``q1`` (up to sign); broadcast against ``q0[..., 0]``.
+
+    Returns
+    -------
+    ndarray of shape (..., 4)
+        Unit quaternions.
+    """
+    q0 = np.asarray(q0, dtype=np.float64)
+    q1 = np.asarray(q1, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)
+    return quat_normalize((1.0 - t) * q0 + t * q1)
 
 
 def make_continuous(q) -> np.ndarray:

@@ -17,6 +17,7 @@ from keyposes.plot._style import (
     _target_axes,
     method_label,
 )
+from keyposes.reconstruction import describe_mode
 
 # --------------------------------------------------------------------------- errors
 
@@ -79,7 +80,7 @@ def plot_errors(ex, comparison=None, *, fig=None, time="frame"):
         ax.grid(alpha=0.25)
         _legend(ax, loc="upper right", fontsize="small", framealpha=0.85)
     rebuild = ex.result.settings.rebuild
-    how = "slerp of joint rotations" if rebuild == "slerp" and ex.clip.skeleton is not None else "linear interpolation"
+    how = describe_mode(rebuild, skeleton=ex.clip.skeleton is not None)
     axes[0].set_title(f"Rebuild error over time: {_describe(ex)}\nchannels: linear interpolation between keys "
                       "(the paper's)")
     axes[1].set_title(

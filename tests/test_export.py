@@ -40,11 +40,11 @@ def _keys(motion, step: int, seed: int = 0) -> np.ndarray:
     return np.unique(np.r_[first, inner[(inner > first) & (inner < motion.n_frames - 1)], motion.n_frames - 1])
 
 
-def _rebuild_cm(motion, keys) -> np.ndarray:
-    """keyposes' slerp rebuild of the frames keys[0] .. keys[-1], world joint positions in cm."""
+def _rebuild_cm(motion, keys, mode="slerp") -> np.ndarray:
+    """keyposes' slerp (or nlerp) rebuild of the frames keys[0] .. keys[-1], world joint positions in cm."""
     span = motion.frames(int(keys[0]), int(keys[-1]) + 1)
     rows = np.asarray(keys) - keys[0]
-    return joint_positions(span, reconstruct(span, rows, mode="slerp").values) * motion.cm_per_unit
+    return joint_positions(span, reconstruct(span, rows, mode=mode).values) * motion.cm_per_unit
 
 
 # ---------------------------------------------------------------- glTF read-back
@@ -70,8 +70,9 @@ def _xyzw_to_wxyz(q):
     return q[..., [3, 0, 1, 2]]
 
 
-def _play_gltf(path: Path, n_frames: int, frame_time: float):
-    """World positions (cm) of every node at frames 0 .. n_frames - 1, as an engine plays them."""
+def _play_gltf(path: Path, n_frames: int, frame_time: float, blend: str = "slerp"):
+    """World positions (cm) of every node at frames 0 .. n_frames - 1, as an engine plays them
+    (``blend="nlerp"``: LINEAR rotations as Blender plays them, each component blended, then normalised)."""
     gltf, blob = _load(path)
     anim = gltf.animations[0]
     n_nodes = len(gltf.nodes)
@@ -93,7 +94,10 @@ def _play_gltf(path: Path, n_frames: int, frame_time: float):
         a = np.clip((t - times[seg]) / (times[seg + 1] - times[seg]), 0, 1)
         if s.interpolation == "LINEAR":
             v0, v1 = out[seg], out[seg + 1]
-            if ch.target.path == "rotation":
+            if ch.target.path == "rotation" and blend == "nlerp":
+                val = (1 - a)[:, None] * v0 + a[:, None] * v1
+                val = _xyzw_to_wxyz(val / np.linalg.norm(val, axis=1, keepdims=True))
+            elif ch.target.path == "rotation":
                 val = slerp(_xyzw_to_wxyz(v0), _xyzw_to_wxyz(v1), a)
             else:
                 val = (1 - a)[:, None] * v0 + a[:, None] * v1
@@ -130,6 +134,34 @@ def _play_gltf(path: Path, n_frames: int, frame_time: float):
             world_q[:, i] = quat_mul(world_q[:, p], rot[:, i])
             world_p[:, i] = world_p[:, p] + quat_rotate(world_q[:, p], tra[:, i])
     return gltf, blob, world_p * 100.0
+
+
+def test_gltf_for_blender_plays_the_nlerp_rebuild_and_counts_its_floats(sample_bvh, tmp_path):
+    motion = keyposes.read(sample_bvh)
+    keys = _keys(motion, 25)
+    out = tmp_path / "walk.glb"
+    fields = export(motion, keys, out, target="blender")
+    assert fields["played_rebuild"] == "nlerp" and fields["target"] == "blender"
+    gltf, blob, played = _play_gltf(out, int(keys[-1] - keys[0] + 1), motion.frame_time, blend="nlerp")
+    want = _rebuild_cm(motion, keys, mode="nlerp")
+    n_j = want.shape[1]
+    np.testing.assert_allclose(played[:, :n_j], want, atol=0.01)
+    err = np.linalg.norm(want - _rebuild_cm(motion, np.arange(keys[0], keys[-1] + 1)), axis=-1)
+    assert fields["played_position_max_cm"] == pytest.approx(err.max(), abs=1e-6)
+    # the same keys played by slerp differ between keys: the target changes what is reported
+    slerp_fields = export(motion, keys, tmp_path / "spec.glb")
+    assert slerp_fields["played_rebuild"] == "slerp"
+    assert abs(slerp_fields["played_position_max_cm"] - fields["played_position_max_cm"]) > 1e-4
+    assert gltf.scenes[0].extras["keyposes"]["target"] == "blender"
+    # stored floats: the key times once, and every sampler output
+    anim = gltf.animations[0]
+    accessors = {anim.samplers[0].input} | {s.output for s in anim.samplers}
+    floats = sum(gltf.accessors[i].count * {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[gltf.accessors[i].type]
+                 for i in accessors)
+    assert fields["stored_floats"] == floats == len(keys) * (1 + 4 * n_j + 3)
+    cubic = export(motion, keys, tmp_path / "cubic.glb", interpolation="cubic", target="blender")
+    assert cubic["stored_floats"] == len(keys) * (1 + 3 * (4 * n_j + 3))
+    assert "tangents" in cubic["warning"] and "warning" not in fields
 
 
 @pytest.mark.parametrize("suffix", [".glb", ".gltf"])

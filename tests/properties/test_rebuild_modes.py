@@ -80,8 +80,8 @@ def test_rebuilt_positions_are_the_fk_of_the_rebuilt_motion_in_every_mode(mode):
     m = three_joint_motion(seed=2)
     keys = np.array([0, 6, 17, 29])
     clip = make_clip(m)
-    np.testing.assert_allclose(rebuilt_positions(clip, keys, mode=mode), joint_positions(reconstruct(m, keys, mode=mode)),
-                               atol=1e-9)
+    want = joint_positions(reconstruct(m, keys, mode=mode))
+    np.testing.assert_allclose(rebuilt_positions(clip, keys, mode=mode), want, atol=1e-9)
 
 
 def test_nlerp_rebuild_is_an_independent_component_blend_of_the_keys():
@@ -112,7 +112,8 @@ def test_euler_is_the_linear_rebuild():
     keys = [0, 9, 29]
     np.testing.assert_array_equal(reconstruct(m, keys, mode="euler").values, reconstruct(m, keys, mode="linear").values)
     clip = make_clip(m)
-    np.testing.assert_array_equal(rebuilt_positions(clip, keys, mode="euler"), rebuilt_positions(clip, keys, mode="linear"))
+    euler = rebuilt_positions(clip, keys, mode="euler")
+    np.testing.assert_array_equal(euler, rebuilt_positions(clip, keys, mode="linear"))
 
 
 def test_slerp_interpolate_refuses_an_euler_blend():

@@ -9,12 +9,12 @@ from __future__ import annotations
 import argparse
 
 from keyposes.cli import _options as o
-from keyposes.exporters import EXPORT_SUFFIXES, INTERPOLATIONS, check_export, export
+from keyposes.exporters import EXPORT_SUFFIXES, INTERPOLATIONS, TARGETS, check_export, export, rebuild_for
 from keyposes.motion import Motion
 from keyposes.outputs import dumps, summary_line
 from keyposes.pipeline import extract
 
-__all__ = ["add", "add_export_options", "run"]
+__all__ = ["add", "add_export_options", "resolve_rebuild", "run"]
 
 
 def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
@@ -28,8 +28,20 @@ def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
         p.add_argument("--export", default=None, metavar="OUT",
                        help=f"also write the key poses as keys to OUT ({kinds})")
     p.add_argument("--interpolation", choices=INTERPOLATIONS, default="linear",
-                   help="between keys: linear (slerp: plays exactly the rebuild keyposes measures; default) or "
-                        "cubic (glTF CUBICSPLINE, tangents fitted to the frames between keys)")
+                   help="between keys: linear (plays exactly the rebuild keyposes measures for --target; default) "
+                        "or cubic (glTF CUBICSPLINE, tangents fitted to the frames between keys)")
+    p.add_argument("--target", choices=TARGETS, default="spec",
+                   help="who plays the file: spec (an engine that follows the glTF specification: slerp; default) "
+                        "or blender (its glTF importer plays quaternion keys as nlerp): chooses the default "
+                        "--rebuild, so that the errors and a --max-error budget hold where the keys are played")
+    # None: not given, resolved from --target by resolve_rebuild
+    p.set_defaults(rebuild=None)
+
+
+def resolve_rebuild(args: argparse.Namespace) -> None:
+    """``args.rebuild`` from ``--target`` where ``--rebuild`` was not given (nlerp for Blender)."""
+    if getattr(args, "rebuild", "slerp") is None:
+        args.rebuild = rebuild_for(getattr(args, "target", "spec"))
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -44,15 +56,19 @@ def add(sub: argparse._SubParsersAction) -> None:
 def check(motion: Motion, args: argparse.Namespace) -> None:
     """Refuse an impossible export target before any work (no-op without one)."""
     if getattr(args, "export", None):
-        check_export(motion, args.export, interpolation=args.interpolation)
+        check_export(motion, args.export, interpolation=args.interpolation, target=args.target)
 
 
 def write(motion: Motion, keys, args: argparse.Namespace) -> dict:
     """Write the export for ``keys`` (file frame numbers); the fields to report."""
-    return export(motion, keys, args.export, interpolation=args.interpolation)
+    fields = export(motion, keys, args.export, interpolation=args.interpolation, target=args.target)
+    if "warning" in fields:
+        o.say(f"keyposes: warning: {fields['export']}: {fields['warning']}")
+    return fields
 
 
 def run(args: argparse.Namespace) -> int:
+    resolve_rebuild(args)
     settings = o.settings(args)
     motion = o.read_one(args.file, args)
     check(motion, args)
@@ -62,7 +78,9 @@ def run(args: argparse.Namespace) -> int:
         print(dumps({**ex.result.to_json(), "export": fields}))
     else:
         print(summary_line(ex.result))
-        o.say(f"wrote {fields['export']}: {fields['n_keys']} keys, {fields['interpolation']}; "
-              f"played error {fields['played_position_max_cm']:.3g} cm max, "
+        o.say(f"wrote {fields['export']}: {fields['n_keys']} keys ({fields['stored_floats']} floats), "
+              f"{fields['interpolation']}; played error ({fields['played_rebuild']}, as "
+              f"{'the glTF specification' if fields['interpolation'] == 'cubic' else fields['target']} plays it) "
+              f"{fields['played_position_max_cm']:.4g} cm max, "
               f"{fields['played_position_mean_cm']:.3g} cm mean")
     return 0

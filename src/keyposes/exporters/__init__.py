@@ -12,9 +12,12 @@
 extraction's JSON record); the export covers ``keys[0] .. keys[-1]``, with ``keys[0]`` at
 time 0. Only the keys are written: every animated channel has one sample per key and nothing
 in between. ``interpolation="linear"`` plays exactly keyposes' slerp rebuild (rotations
-slerped, translations lerped), so the centimetre errors keyposes reports are the errors an
-engine shows; ``"cubic"`` (glTF only) writes ``CUBICSPLINE`` samplers with tangents fitted by
-least squares to the frames between the keys. See ``docs/export.md``.
+slerped, translations lerped) in an engine that follows the glTF specification
+(``target="spec"``), and its nlerp rebuild in Blender (``target="blender"``: Blender's glTF
+importer makes one F-curve per quaternion component), so the centimetre errors keyposes
+reports for the matching ``--rebuild`` are the errors the target shows; ``"cubic"`` (glTF
+only) writes ``CUBICSPLINE`` samplers with tangents fitted by least squares to the frames
+between the keys. See ``docs/export.md``.
 
 The optional dependencies (``pip install 'keyposes[export]'``) are imported only here, when a
 file is written.
@@ -32,7 +35,24 @@ from keyposes.exporters._pose import INTERPOLATIONS, KeyPoses, MarkerKeys, key_p
 from keyposes.io._atomic import atomic_write_bytes, check_writable
 from keyposes.motion import Motion
 
-__all__ = ["EXPORT_SUFFIXES", "INTERPOLATIONS", "check_export", "export", "played_positions"]
+__all__ = ["BLENDER_CUBIC", "EXPORT_SUFFIXES", "INTERPOLATIONS", "TARGETS", "check_export", "export",
+           "played_positions", "rebuild_for"]
+
+#: Who plays the file: an engine that follows the glTF specification (slerp), or Blender
+#: (its glTF importer turns quaternion keys into per-component F-curves: nlerp).
+TARGETS = ("spec", "blender")
+#: What ``export --target blender --interpolation cubic`` says (one line).
+BLENDER_CUBIC = ("Blender's glTF importer cannot play cubic keys as written: it keeps the values and drops "
+                 "the tangents (automatic Bezier handles instead); use linear, or the add-on, which writes "
+                 "the fitted handles itself")
+
+
+def rebuild_for(target: str) -> str:
+    """The rebuild a target plays linear keys with: ``"nlerp"`` for Blender, ``"slerp"`` else."""
+    if target not in TARGETS:
+        raise SettingsError(f"unknown target {target!r}; choose one of {', '.join(TARGETS)}")
+    return "nlerp" if target == "blender" else "slerp"
+
 
 EXPORT_SUFFIXES = (".glb", ".gltf", ".usda", ".usdc", ".usdz")
 _NEEDS = {".glb": ("pygltflib", "pygltflib"), ".gltf": ("pygltflib", "pygltflib"),
@@ -49,7 +69,7 @@ def _require(module: str, package: str, path: Path) -> None:
                                 extra="export") from None
 
 
-def _meta(motion: Motion, keys: np.ndarray, interpolation: str) -> dict:
+def _meta(motion: Motion, keys: np.ndarray, interpolation: str, target: str = "spec") -> dict:
     from keyposes import __version__
 
     return {
@@ -65,11 +85,13 @@ def _meta(motion: Motion, keys: np.ndarray, interpolation: str) -> dict:
         "cm_per_unit": float(motion.cm_per_unit),
         "written_in": "metres",
         "interpolation": interpolation,
+        "target": target,
         "keyposes_version": __version__,
     }
 
 
-def played_positions(poses: KeyPoses | MarkerKeys, interpolation: str = "linear") -> np.ndarray:
+def played_positions(poses: KeyPoses | MarkerKeys, interpolation: str = "linear", *,
+                     target: str = "spec") -> np.ndarray:
     """What an engine plays from the exported keys at every frame of the span, in cm.
 
     Parameters
@@ -77,8 +99,11 @@ def played_positions(poses: KeyPoses | MarkerKeys, interpolation: str = "linear"
     poses : KeyPoses or MarkerKeys
         From :func:`keyposes.exporters._pose.key_poses` / ``marker_keys``.
     interpolation : {"linear", "cubic"}
-        ``"linear"``: slerp / lerp. ``"cubic"``: glTF ``CUBICSPLINE`` with the fitted tangents,
-        rotations normalised after evaluation.
+        ``"linear"``: slerp (``target="spec"``) or nlerp (``"blender"``) / lerp. ``"cubic"``:
+        glTF ``CUBICSPLINE`` with the fitted tangents, rotations normalised after evaluation
+        (as the specification says; Blender's importer does not play this, see
+        :data:`BLENDER_CUBIC`).
+    target : {"spec", "blender"}
 
     Returns
     -------
@@ -107,7 +132,7 @@ def played_positions(poses: KeyPoses | MarkerKeys, interpolation: str = "linear"
         q = cubic(poses.rotations, poses.frame_rotations)
         t = cubic(poses.translations, poses.frame_translations)
     else:
-        q, t = poses.play_linear()
+        q, t = poses.play_linear(rebuild_for(target))
     return poses.positions_cm(q, t)
 
 
@@ -117,7 +142,7 @@ def _original_cm(poses: KeyPoses | MarkerKeys) -> np.ndarray:
     return poses.positions_cm(poses.frame_rotations, poses.frame_translations)
 
 
-def check_export(motion: Motion, path, *, interpolation: str = "linear") -> Path:
+def check_export(motion: Motion, path, *, interpolation: str = "linear", target: str = "spec") -> Path:
     """Check that ``motion`` can be exported to ``path`` before any work is done.
 
     Everything :func:`export` refuses for the target (suffix, interpolation, a skeleton where
@@ -157,6 +182,7 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear") -> Path
         )
     if interpolation not in INTERPOLATIONS:
         raise SettingsError(f"unknown interpolation {interpolation!r}; choose one of {', '.join(INTERPOLATIONS)}")
+    rebuild_for(target)
     is_usd = suffix.startswith(".usd")
     if is_usd and motion.skeleton is None:
         raise SettingsError(
@@ -172,7 +198,7 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear") -> Path
     return path
 
 
-def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict:
+def export(motion: Motion, keys, path, *, interpolation: str = "linear", target: str = "spec") -> dict:
     """Write the key poses of ``motion`` to ``path``, format chosen by the suffix.
 
     Parameters
@@ -187,14 +213,21 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
         file the clip was read from.
     interpolation : {"linear", "cubic"}
         ``"cubic"`` for glTF only (USD time samples interpolate linearly).
+    target : {"spec", "blender"}
+        Who plays the file: the played errors are those of slerp (``"spec"``: glTF engines
+        and USD) or of nlerp (``"blender"``) for linear keys. The file is the same.
 
     Returns
     -------
     dict
-        JSON-ready: ``export`` (path), ``export_format``, ``interpolation``, ``n_keys``,
-        ``span`` (first and last file frame), ``duration_s``, and the error of what is played
-        against the original frames: ``played_position_max_cm``, ``played_position_mean_cm``
-        (for ``linear``, keyposes' slerp-rebuild errors).
+        JSON-ready: ``export`` (path), ``export_format``, ``interpolation``, ``target``,
+        ``played_rebuild`` (``slerp``/``nlerp``/``cubic``), ``n_keys``, ``stored_floats`` (the
+        key times and the animated values the samplers hold: ``n_keys x (1 + values per key)``,
+        three values per component for cubic), ``span`` (first and last file frame),
+        ``duration_s``, and the error of what the target plays against the original frames:
+        ``played_position_max_cm``, ``played_position_mean_cm`` (for ``linear``, keyposes'
+        slerp- or nlerp-rebuild errors); ``warning``: :data:`BLENDER_CUBIC` for cubic keys
+        meant for Blender, else absent.
 
     Raises
     ------
@@ -205,11 +238,11 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
     OutputError
         The target is the input file, or cannot be written (nothing is left behind).
     """
-    path = check_export(motion, path, interpolation=interpolation)
+    path = check_export(motion, path, interpolation=interpolation, target=target)
     suffix = path.suffix.lower()
     is_usd = suffix.startswith(".usd")
     poses: KeyPoses | MarkerKeys = marker_keys(motion, keys) if motion.skeleton is None else key_poses(motion, keys)
-    meta = _meta(motion, poses.keys, interpolation)
+    meta = _meta(motion, poses.keys, interpolation, target)
     if is_usd:
         from keyposes.exporters._usd import usd_bytes
 
@@ -223,14 +256,22 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
             gltf = skeleton_gltf(poses, interpolation=interpolation, meta=meta)
         data = gltf_bytes(gltf, suffix)
     atomic_write_bytes(path, data, protect=(motion.source,))
-    err = np.linalg.norm(played_positions(poses, interpolation) - _original_cm(poses), axis=-1)
-    return {
+    from keyposes.storage import stored_floats
+
+    err = np.linalg.norm(played_positions(poses, interpolation, target=target) - _original_cm(poses), axis=-1)
+    fields = {
         "export": str(path),
         "export_format": suffix[1:],
         "interpolation": interpolation,
+        "target": target,
+        "played_rebuild": "cubic" if interpolation == "cubic" else rebuild_for(target),
         "n_keys": int(len(poses.keys)),
+        "stored_floats": stored_floats(len(poses.keys), poses.values_per_key, interpolation),
         "span": [int(poses.keys[0]), int(poses.keys[-1])],
         "duration_s": float(poses.times[-1]),
         "played_position_max_cm": float(np.nanmax(err)),
         "played_position_mean_cm": float(np.nanmean(err)),
     }
+    if target == "blender" and interpolation == "cubic":
+        fields["warning"] = BLENDER_CUBIC
+    return fields

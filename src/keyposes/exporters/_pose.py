@@ -20,11 +20,10 @@ import numpy as np
 from keyposes.errors import SettingsError
 from keyposes.kinematics import forward_kinematics, local_quaternions, local_translations
 from keyposes.motion import POSITION_CHANNELS, ROTATION_CHANNELS, Motion
-from keyposes.rotations import make_continuous, quat_normalize, slerp
+from keyposes.rotations import make_continuous, nlerp, quat_normalize, slerp
+from keyposes.storage import INTERPOLATIONS
 
 __all__ = ["INTERPOLATIONS", "KeyPoses", "MarkerKeys", "check_file_keys", "key_poses", "marker_keys", "safe_names"]
-
-INTERPOLATIONS = ("linear", "cubic")
 
 
 def check_file_keys(keys, n_frames: int) -> np.ndarray:
@@ -146,8 +145,19 @@ class KeyPoses:
         """The keys as rows of the span arrays, shape (n_keys,)."""
         return self.keys - self.keys[0]
 
-    def play_linear(self) -> tuple[np.ndarray, np.ndarray]:
-        """Rotations slerped and translations lerped at every frame of the span.
+    @property
+    def values_per_key(self) -> int:
+        """Animated components at each key: 4 per rotating joint, 3 per translating joint."""
+        return int(4 * np.count_nonzero(self.rotates) + 3 * np.count_nonzero(self.translates))
+
+    def play_linear(self, blend: str = "slerp") -> tuple[np.ndarray, np.ndarray]:
+        """Rotations slerped (or nlerped) and translations lerped at every frame of the span.
+
+        Parameters
+        ----------
+        blend : {"slerp", "nlerp"}
+            ``"nlerp"``: what Blender's quaternion F-curves play (each component linear, then
+            normalised).
 
         Returns
         -------
@@ -155,10 +165,10 @@ class KeyPoses:
         translations : ndarray of shape (n_span, n_joints, 3)
             What a glTF ``LINEAR`` sampler (and USD's linear time-sample interpolation)
             plays; the same as :func:`keyposes.reconstruction.reconstruct` with
-            ``mode="slerp"`` for joints with three rotation channels or none.
+            ``mode=blend`` for joints with three rotation channels or none.
         """
         seg, a = segments(self.key_rows, self.n_span)
-        q = slerp(self.rotations[seg], self.rotations[seg + 1], a[:, None])
+        q = {"slerp": slerp, "nlerp": nlerp}[blend](self.rotations[seg], self.rotations[seg + 1], a[:, None])
         t0, t1 = self.translations[seg], self.translations[seg + 1]
         t = (1.0 - a)[:, None, None] * t0 + a[:, None, None] * t1
         return q, t
@@ -191,6 +201,11 @@ class MarkerKeys:
     positions: np.ndarray
     frame_positions: np.ndarray
     present: np.ndarray
+
+    @property
+    def values_per_key(self) -> int:
+        """Animated components at each key: 3 per marker with samples."""
+        return int(3 * np.count_nonzero(self.present))
 
 
 def segments(key_rows, n_span: int) -> tuple[np.ndarray, np.ndarray]:

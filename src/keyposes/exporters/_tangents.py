@@ -55,31 +55,48 @@ def fit_tangents(key_rows, frame_values, frame_time: float) -> tuple[np.ndarray,
     in_tangents, out_tangents : ndarray of shape (n_keys, n_components)
         Units per second. The first key's in-tangent and the last key's out-tangent play no
         part in the curve; they are set to the slope of the segment beside them.
+
+    Every segment is solved at once: the normal equations' sums over each segment's interior
+    frames are differences of running sums over the span (O(n_span x n_components) for all
+    segments together, no loop over segments), and each 2 x 2 system is solved in closed form.
     """
     rows = np.asarray(key_rows, dtype=np.int64)
     X = np.asarray(frame_values, dtype=np.float64)
-    n_keys, n_comp = rows.size, X.shape[1]
-    out_t = np.empty((n_keys, n_comp))
-    in_t = np.empty((n_keys, n_comp))
-    for k in range(n_keys - 1):
-        r0, r1 = rows[k], rows[k + 1]
-        d = (r1 - r0) * frame_time
-        v0, v1 = X[r0], X[r1]
-        slope = (v1 - v0) / d
-        b = a = slope
-        if r1 - r0 >= 2:
-            s = (np.arange(r0 + 1, r1) - r0) / (r1 - r0)
-            _, h10, _, h11 = hermite_basis(s)
-            # what the chord leaves unexplained, to be fitted by the tangents' deviations
-            resid = X[r0 + 1:r1] - (v0 + s[:, None] * (v1 - v0))
-            B = np.stack([d * h10, d * h11], axis=1)  # (m, 2)
-            A = B.T @ B
-            A += _RIDGE * (np.trace(A) + 1e-300) * np.eye(2)
-            delta = np.linalg.solve(A, B.T @ resid)  # (2, n_comp)
-            b = slope + delta[0]
-            a = slope + delta[1]
-        out_t[k] = b
-        in_t[k + 1] = a
+    n_span = X.shape[0]
+    r0, r1 = rows[:-1], rows[1:]
+    L = (r1 - r0).astype(np.float64)
+    d = L * frame_time
+    v0, v1 = X[r0], X[r1]
+    slope = (v1 - v0) / d[:, None]
+    # every frame's segment and position in it (key rows belong to the segment they start)
+    t = np.arange(n_span)
+    seg = np.clip(np.searchsorted(rows, t, side="right") - 1, 0, rows.size - 2)
+    s = (t - r0[seg]) / L[seg]
+    _, h10, _, h11 = hermite_basis(s)
+    b0, b1 = d[seg] * h10, d[seg] * h11  # (n_span,): the design matrix rows
+    # what the chord leaves unexplained, to be fitted by the tangents' deviations (0 at keys)
+    resid = X - (v0[seg] + s[:, None] * (v1 - v0)[seg])
+
+    def interior_sums(values):
+        """Sum of ``values`` over each segment's interior frames ``r0 + 1 .. r1 - 1``."""
+        run = np.zeros((n_span + 1,) + values.shape[1:])
+        np.cumsum(values, axis=0, out=run[1:])
+        return run[r1] - run[np.minimum(r0 + 1, r1)]
+
+    a00, a01, a11 = (interior_sums(v) for v in (b0 * b0, b0 * b1, b1 * b1))
+    g0 = interior_sums(b0[:, None] * resid)
+    g1 = interior_sums(b1[:, None] * resid)
+    ridge = _RIDGE * (a00 + a11 + 1e-300)
+    a00, a11 = a00 + ridge, a11 + ridge
+    det = a00 * a11 - a01 * a01
+    inside = (L >= 2)[:, None]  # a segment without interior frames keeps the chord slope
+    det = np.where(inside[:, 0], det, 1.0)[:, None]
+    delta0 = np.where(inside, (a11[:, None] * g0 - a01[:, None] * g1) / det, 0.0)
+    delta1 = np.where(inside, (a00[:, None] * g1 - a01[:, None] * g0) / det, 0.0)
+    out_t = np.empty((rows.size, X.shape[1]))
+    in_t = np.empty((rows.size, X.shape[1]))
+    out_t[:-1] = slope + delta0
+    in_t[1:] = slope + delta1
     in_t[0] = out_t[0]
     out_t[-1] = in_t[-1]
     return in_t, out_t

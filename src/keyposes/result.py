@@ -21,23 +21,24 @@ from keyposes.evaluation import Evaluation
 from keyposes.motion import Motion
 from keyposes.selection import method_key
 from keyposes.settings import Options, Settings
+from keyposes.storage import stored_floats
 
 __all__ = ["BATCH_COLUMNS", "COMPARE_COLUMNS", "TABLE_COLUMNS", "Errors", "Extraction", "Result"]
 
 #: Columns of the comparison table and CSV (after source and method).
 TABLE_COLUMNS = (
-    "n_keys", "compression_ratio", "mae", "rmse", "max_abs",
+    "n_keys", "stored_floats", "compression_ratio", "mae", "rmse", "max_abs",
     "position_mean_cm", "position_p99_cm", "position_max_cm", "seconds",
 )
 #: One method's entry in a comparison record (``keyposes compare --json``).
 COMPARE_COLUMNS = (
-    "keys", "n_keys", "compression_ratio", "mae", "rmse", "max_abs", "position_mean_cm", "position_p99_cm",
-    "position_max_cm", "position_max_frame", "position_max_joint", "seconds",
+    "keys", "n_keys", "stored_floats", "compression_ratio", "mae", "rmse", "max_abs", "position_mean_cm",
+    "position_p99_cm", "position_max_cm", "position_max_frame", "position_max_joint", "seconds",
 )
 #: One clip's row in a batch summary (``summary.json`` and ``summary.csv``).
 BATCH_COLUMNS = (
-    "source", "n_frames_used", "n_keys", "compression_ratio", "mae", "position_mean_cm", "position_p99_cm",
-    "position_max_cm", "position_max_frame", "position_max_joint", "seconds",
+    "source", "n_frames_used", "n_keys", "stored_floats", "compression_ratio", "mae", "position_mean_cm",
+    "position_p99_cm", "position_max_cm", "position_max_frame", "position_max_joint", "seconds",
 )
 
 
@@ -136,6 +137,9 @@ class Result:
     embedding_params : mapping or None
         Every setting the embedding ran with (defaults filled in).
     embedding_seconds : float or None
+    values_per_key : int
+        Values each key stores: the file's values per frame (channels; 3 per marker). With the
+        key's time, what :attr:`stored_floats` counts.
     """
 
     source: str | None
@@ -155,6 +159,7 @@ class Result:
     embedding_params: Mapping[str, Any] | None = None
     embedding_seconds: float | None = None
     joint_budgets: Mapping[str, Any] | None = None
+    values_per_key: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "keys", tuple(int(k) for k in self.keys))
@@ -177,6 +182,17 @@ class Result:
         return len(self.keys)
 
     @property
+    def interpolation(self) -> str:
+        """How the keys are played between them: ``"linear"`` or ``"cubic"`` (the settings')."""
+        return str(getattr(self.settings, "interpolation", "linear"))
+
+    @property
+    def stored_floats(self) -> int:
+        """Floats the whole-pose keys store: ``n_keys x (1 + values_per_key)``, three values per
+        component for cubic keys (:func:`keyposes.storage.stored_floats`)."""
+        return stored_floats(self.n_keys, self.values_per_key, self.interpolation)
+
+    @property
     def n_frames_used(self) -> int:
         return self.frames_used[1] - self.frames_used[0] + 1
 
@@ -194,6 +210,7 @@ class Result:
             "keys": list(self.keys),
             "n_frames_used": self.n_frames_used,
             "n_keys": self.n_keys,
+            "stored_floats": self.stored_floats,
             "compression_ratio": self.compression_ratio,
             **self.errors.to_json(),
             "seconds": self.seconds,
@@ -229,6 +246,8 @@ class Result:
             "random_state": s.random_state,
             "keys": list(self.keys),
             "n_keys": self.n_keys,
+            "values_per_key": self.values_per_key,
+            "stored_floats": self.stored_floats,
             "compression_ratio": self.compression_ratio,
             "errors": self.errors.to_json(),
             "length_unit": self.length_unit,
@@ -259,7 +278,7 @@ class Result:
             errors=Errors(**d["errors"]), settings=Settings.from_dict(d["settings"]),
             length_unit=d["length_unit"], cm_per_unit=d["cm_per_unit"], seconds=d["seconds"],
             embedding_params=emb, embedding_seconds=params.get("embedding_seconds") if emb is not None else None,
-            joint_budgets=params.get("joint_budgets"),
+            joint_budgets=params.get("joint_budgets"), values_per_key=int(d.get("values_per_key", 0)),
         )
 
     @classmethod
@@ -276,7 +295,7 @@ class Result:
             length_unit=motion.length_unit, cm_per_unit=motion.cm_per_unit, seconds=seconds,
             embedding_params=settings.embedding_params() if embeds else None,
             embedding_seconds=embedding_seconds if embeds else None,
-            joint_budgets=joint_budgets(clip, settings),
+            joint_budgets=joint_budgets(clip, settings), values_per_key=int(motion.values.shape[1]),
         )
 
 

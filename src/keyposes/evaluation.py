@@ -19,8 +19,35 @@ from keyposes import metrics
 from keyposes.clip import Clip
 from keyposes.errors import SettingsError
 from keyposes.reconstruction import MODES, interpolate, rebuilt_positions
+from keyposes.storage import INTERPOLATIONS
 
-__all__ = ["Evaluation", "error_of_keys", "evaluate"]
+__all__ = ["Evaluation", "error_of_keys", "evaluate", "played_positions"]
+
+
+def played_positions(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp",
+                     interpolation: str = "linear") -> NDArray[np.float64]:
+    """Joint (marker) positions in cm of the clip played from ``keys`` (clip rows).
+
+    ``interpolation="linear"``: :func:`keyposes.reconstruction.rebuilt_positions` with
+    ``mode=rebuild``. ``"cubic"``: what the glTF ``CUBICSPLINE`` export of the keys plays
+    (tangents fitted per segment; :func:`keyposes.selection.cubic.cubic_positions`), whatever
+    the rebuild (quaternion components are blended, then normalised, in every target).
+    """
+    if interpolation not in INTERPOLATIONS:
+        raise SettingsError(f"unknown interpolation {interpolation!r}; choose one of {', '.join(INTERPOLATIONS)}")
+    if interpolation == "linear":
+        return rebuilt_positions(clip, keys, mode=rebuild)
+    keys = np.asarray(keys, dtype=np.int64)
+    if clip.quaternions is None:  # marker data: each coordinate its own Hermite curve
+        from keyposes.exporters._tangents import evaluate_cubic, fit_tangents
+
+        flat = clip.positions.reshape(clip.n_frames, -1)
+        a, b = fit_tangents(keys, flat, 1.0)
+        out = evaluate_cubic(keys.astype(np.float64), flat[keys], a, b, np.arange(clip.n_frames, dtype=np.float64))
+        return out.reshape(clip.positions.shape)
+    from keyposes.selection.cubic import cubic_positions
+
+    return cubic_positions(clip, keys)
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,7 +76,7 @@ class Evaluation:
     errors: dict[str, Any]
 
 
-def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp") -> Evaluation:
+def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", interpolation: str = "linear") -> Evaluation:
     """Rebuild ``clip`` from ``keys`` (clip rows) and measure the errors.
 
     Parameters
@@ -61,6 +88,8 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp") -> Evaluati
         Joint positions from slerped joint rotations (glTF engines, USD), nlerped ones
         (Blender's quaternion curves), or forward kinematics of the linearly rebuilt channels
         (``"euler"`` = ``"linear"``: Euler curves).
+    interpolation : {"linear", "cubic"}
+        ``"cubic"``: joint positions of the cubic keys (:func:`played_positions`).
 
     Returns
     -------
@@ -78,7 +107,7 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp") -> Evaluati
         raise SettingsError(f"unknown rebuild {rebuild!r}; choose one of {', '.join(MODES)}")
     keys = np.asarray(keys, dtype=np.int64)
     X_r = interpolate(clip.channels, keys)
-    P_r = rebuilt_positions(clip, keys, mode=rebuild)
+    P_r = played_positions(clip, keys, rebuild=rebuild, interpolation=interpolation)
     errors = metrics.channel_errors(clip.channels, X_r, clip.rotation_columns)
     errors.update(metrics.position_errors(clip.positions, P_r, clip.joint_names))
     return Evaluation(
@@ -90,15 +119,17 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp") -> Evaluati
     )
 
 
-def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp") -> Callable[[NDArray[np.int64]], float]:
+def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp",
+                  interpolation: str = "linear") -> Callable[[NDArray[np.int64]], float]:
     """``keys -> error``: the ``measure`` (one of :data:`keyposes.metrics.MEASURES`) of the
-    clip rebuilt from ``keys``, for an error budget; cm for ``position_*``, channel units else."""
+    clip rebuilt from ``keys`` (positions as :func:`played_positions` plays them), for an error
+    budget; cm for ``position_*``, channel units else."""
     if measure not in metrics.MEASURES:
         raise SettingsError(f"unknown error measure {measure!r}; choose one of {', '.join(metrics.MEASURES)}")
     if measure in metrics.POSITION_MEASURES:
 
         def error(keys: NDArray[np.int64]) -> float:
-            P_r = rebuilt_positions(clip, keys, mode=rebuild)
+            P_r = played_positions(clip, keys, rebuild=rebuild, interpolation=interpolation)
             return float(metrics.position_errors(clip.positions, P_r)[measure])
 
         return error

@@ -151,11 +151,14 @@ def extract(
             embeddings = embeddings or Embeddings(clip, progress)
             Y, embedding_seconds = embeddings.get(settings)
         t0 = time.perf_counter()
-        x = inputs_for(clip, settings.method, features=settings.features, embedding=Y)
+        interpolation = getattr(settings, "interpolation", "linear")
+        played = "cubic" if interpolation == "cubic" else settings.rebuild
+        x = inputs_for(clip, settings.method, features=settings.features, embedding=Y, played=played)
         budget = settings.budget
-        error = error_of_keys(clip, budget.measure, rebuild=settings.rebuild) if budget.max_error is not None else None
+        error = (error_of_keys(clip, budget.measure, rebuild=settings.rebuild, interpolation=interpolation)
+                 if budget.max_error is not None else None)
         keys = select(x, settings.method, budget, error=error, **settings.selector_options)
-        ev = evaluate(clip, keys, rebuild=settings.rebuild)
+        ev = evaluate(clip, keys, rebuild=settings.rebuild, interpolation=interpolation)
     seconds = time.perf_counter() - t0 + (embedding_seconds or 0.0)
     curves = None
     if Y is not None:

@@ -83,7 +83,7 @@ def check_options(method: str, options: Mapping[str, Any]) -> None:
 
 
 def inputs_for(clip: Clip, method: str, *, features: str = "channels",
-               embedding: NDArray[np.float64] | None = None) -> Inputs:
+               embedding: NDArray[np.float64] | None = None, played: str = "slerp") -> Inputs:
     """The :class:`Inputs` ``method`` needs, from the arrays of ``clip``.
 
     Parameters
@@ -95,6 +95,8 @@ def inputs_for(clip: Clip, method: str, *, features: str = "channels",
         Which :meth:`Clip.feature_matrix` a selector that needs ``"features"`` gets.
     embedding : ndarray of shape (clip.n_frames, n_components), optional
         Required when the method needs an embedding (see :func:`keyposes.embedding.embed`).
+    played : str
+        :attr:`Inputs.played`: the rebuild, or ``"cubic"``.
 
     Examples
     --------
@@ -121,6 +123,7 @@ def inputs_for(clip: Clip, method: str, *, features: str = "channels",
         features=clip.feature_matrix(features) if "features" in wanted else None,
         positions=clip.positions if "positions" in wanted else None,
         quaternions=clip.quaternions if "quaternions" in wanted else None,
+        played=played,
     )
 
 

@@ -47,6 +47,10 @@ class Inputs:
         World joint (or marker) positions, centimetres.
     quaternions : ndarray of shape (n_frames, n_joints, 4) or None
         Local joint rotations (w, x, y, z), sign-continuous; ``None`` for marker data.
+    played : str
+        How the keys are played between them, for the selectors that answer a cm budget
+        exactly (``fewest``): a rebuild of :data:`keyposes.reconstruction.MODES` (linear keys:
+        ``"slerp"``, ``"nlerp"``, ``"euler"``), or ``"cubic"`` (Hermite keys with fitted tangents).
     """
 
     n_frames: int
@@ -56,6 +60,7 @@ class Inputs:
     features: NDArray[np.float64] | None = None
     positions: NDArray[np.float64] | None = None
     quaternions: NDArray[np.float64] | None = None
+    played: str = "slerp"
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,102 @@
+"""The fewest cubic keys: brute force on small clips against the exporter's own cubic playback,
+and the soundness of the root's cubic witness."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from keyposes.exporters import played_positions
+from keyposes.exporters._pose import key_poses
+from keyposes.features import make_clip
+from keyposes.io import read
+from keyposes.motion import Motion, Skeleton
+from keyposes.selection import _cubic_kernels, cubic
+from keyposes.selection.position_cost import position_model
+
+
+def small_walk(sample_bvh, n=11, step=9):
+    m = read(sample_bvh)
+    return m.replace(values=m.values[1::step][:n].copy(), reference_frame=None)
+
+
+def chain(seed, n=10):
+    """Four joints, position channels on a child (Bandai/Brekel style), smooth random motion."""
+    rng = np.random.default_rng(seed)
+    pos = ("Xposition", "Yposition", "Zposition")
+    sk = Skeleton(("root", "spine", "arm", "hand"), np.array([-1, 0, 1, 2]),
+                  [[0, 0, 0], [0, 10, 0], [5, 0, 0], [0, 8, 0]],
+                  [pos + ("Zrotation", "Xrotation", "Yrotation"), pos + ("Zrotation", "Yrotation", "Xrotation"),
+                   ("Xrotation", "Yrotation", "Zrotation"), ()])
+    v = np.zeros((n, 15))
+    v[:, 0:3] = np.cumsum(np.cumsum(rng.normal(0, 1, (n, 3)), axis=0), axis=0)
+    v[:, 3:6] = np.cumsum(rng.normal(0, 20, (n, 3)), axis=0)
+    v[:, 6:9] = [0, 10, 0] + np.cumsum(rng.normal(0, 0.5, (n, 3)), axis=0)
+    v[:, 9:15] = np.cumsum(rng.normal(0, 25, (n, 6)), axis=0)
+    return Motion(values=v, frame_time=1 / 30, skeleton=sk, cm_per_unit=2.0)
+
+
+def exported_error(motion, keys) -> float:
+    """Worst joint error (cm) of the glTF CUBICSPLINE export of ``keys`` as the exporter plays it."""
+    kp = key_poses(motion, keys)
+    played = played_positions(kp, "cubic")
+    return float(np.linalg.norm(played - kp.positions_cm(kp.frame_rotations, kp.frame_translations), axis=-1).max())
+
+
+def all_key_sets(n):
+    for r in range(0, n - 1):
+        for inner in itertools.combinations(range(1, n - 1), r):
+            yield np.array((0, *inner, n - 1))
+
+
+@pytest.mark.parametrize("case", ["walk", "chain0", "chain1"])
+def test_fewest_cubic_keys_equal_brute_force_on_the_exported_playback(sample_bvh, case):
+    motion = small_walk(sample_bvh) if case == "walk" else chain(int(case[-1]))
+    clip = make_clip(motion)
+    n = clip.n_frames
+    sets = list(all_key_sets(n))
+    worst = np.array([exported_error(motion, k + clip.start) for k in sets])
+    sizes = np.array([len(k) for k in sets])
+    model = position_model(clip)
+    kernel = np.array([cubic.cubic_keys_error(model, k) for k in sets])
+    np.testing.assert_allclose(kernel, worst, rtol=1e-7, atol=2e-6)  # the kernel plays what the file plays
+    np.testing.assert_allclose(np.linalg.norm(cubic.cubic_positions(model, sets[5]) - clip.positions, axis=-1).max(),
+                               worst[5], atol=2e-6)
+    for E in [*np.quantile(worst, [0.02, 0.2, 0.5, 0.9]), *np.sort(kernel)[[0, 7, 40]]]:
+        res = cubic.fewest_cubic_keys(model, float(E))
+        assert res.exact
+        assert res.n_keys == sizes[kernel <= E].min(), (case, E)
+        assert exported_error(motion, res.keys + clip.start) <= E + 2e-6
+        # a cap keeps the budget; its count is an upper bound
+        capped = cubic.fewest_cubic_keys(model, float(E), max_segment=2)
+        assert capped.error <= E + 1e-9 and capped.n_keys >= res.n_keys
+
+
+def test_the_root_witness_never_fires_on_a_cubic_within_the_budget():
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        m = int(rng.integers(4, 200))
+        e = float(rng.uniform(0.01, 3.0))
+        u = np.arange(m + 1, dtype=float)
+        coef = rng.normal(0, [1.0, 0.3, 0.01, 1e-4], (3, 4))
+        root = np.stack([np.polyval(c[::-1], u) for c in coef], axis=1)
+        noise = rng.normal(size=root.shape)
+        noise *= rng.uniform(0, e) / np.linalg.norm(noise, axis=1, keepdims=True)
+        noise[0] = 0.0  # the key itself is played exactly
+        root = np.ascontiguousarray(root + noise)
+        assert not _cubic_kernels._no_cubic_fits(root, 0, m, e), trial
+    # and it fires where no cubic can follow: a step far larger than the budget
+    step = np.zeros((40, 3))
+    step[20:, 1] = 50.0
+    assert _cubic_kernels._no_cubic_fits(step, 0, 39, 1.0)
+
+
+def test_the_scan_stops_on_a_moving_clip(shared_data):
+    clip = make_clip(read(shared_data / "cmu" / "02_01.bvh"))
+    res = cubic.fewest_cubic_keys(clip, 2.0)
+    n = clip.n_frames
+    assert res.exact and res.error <= 2.0
+    # the witness ends some scans before the clip's end (a walk's root moves): fewer segments than every pair
+    assert res.segments_costed < n * (n - 1) / 2

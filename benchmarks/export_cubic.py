@@ -43,9 +43,9 @@ def main(argv=None) -> int:
     from keyposes.exporters._pose import key_poses
     from keyposes.features import make_clip
     from keyposes.selection import n_keys_for_rate
-    from keyposes.selection.cubic import fewest_cubic_keys
-    from keyposes.selection.optimal import optimal_path
-    from keyposes.selection.position_optimal import fewest_keys
+    from keyposes.selection.optimal.channels import optimal_path
+    from keyposes.selection.optimal.cubic import fewest_cubic_keys
+    from keyposes.selection.optimal.positions import fewest_keys
     from keyposes.storage import stored_floats
 
     argv = sys.argv[1:] if argv is None else argv

@@ -30,7 +30,7 @@ def played_positions(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp",
 
     ``interpolation="linear"``: :func:`keyposes.reconstruction.rebuilt_positions` with
     ``mode=rebuild``. ``"cubic"``: what the glTF ``CUBICSPLINE`` export of the keys plays
-    (tangents fitted per segment; :func:`keyposes.selection.cubic.cubic_positions`), whatever
+    (tangents fitted per segment; :func:`keyposes.selection.optimal.cubic.cubic_positions`), whatever
     the rebuild (quaternion components are blended, then normalised, in every target).
     """
     if interpolation not in INTERPOLATIONS:
@@ -45,7 +45,7 @@ def played_positions(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp",
         a, b = fit_tangents(keys, flat, 1.0)
         out = evaluate_cubic(keys.astype(np.float64), flat[keys], a, b, np.arange(clip.n_frames, dtype=np.float64))
         return out.reshape(clip.positions.shape)
-    from keyposes.selection.cubic import cubic_positions
+    from keyposes.selection.optimal.cubic import cubic_positions
 
     return cubic_positions(clip, keys)
 

@@ -12,7 +12,7 @@ import keyposes as kp
 from keyposes.cli import main
 from keyposes.metrics import position_distances
 from keyposes.reconstruction import rebuilt_positions
-from keyposes.selection.cubic import cubic_positions, fewest_cubic_keys
+from keyposes.selection.optimal.cubic import cubic_positions, fewest_cubic_keys
 
 
 def _record(capsys, *argv):

@@ -70,7 +70,7 @@ def _require(module: str, package: str, path: Path) -> None:
 
 
 def _meta(motion: Motion, keys: np.ndarray, interpolation: str, target: str = "spec") -> dict:
-    from keyposes import __version__
+    from keyposes.versions import version
 
     return {
         "name": Path(motion.source).stem if motion.source else "keys",
@@ -86,7 +86,7 @@ def _meta(motion: Motion, keys: np.ndarray, interpolation: str, target: str = "s
         "written_in": "metres",
         "interpolation": interpolation,
         "target": target,
-        "keyposes_version": __version__,
+        "keyposes_version": version(),
     }
 
 

@@ -13,8 +13,8 @@ from keyposes.exporters._pose import key_poses
 from keyposes.features import make_clip
 from keyposes.io import read
 from keyposes.motion import Motion, Skeleton
-from keyposes.selection import _cubic_kernels, cubic
-from keyposes.selection.position_cost import position_model
+from keyposes.selection.optimal import _cubic_kernels, cubic
+from keyposes.selection.optimal.position_cost import position_model
 
 
 def small_walk(sample_bvh, n=11, step=9):

@@ -9,9 +9,13 @@ this module is longer than the project's usual 500 lines for that reason.
 Arrays travel in tuples, so that no kernel takes more than ten arguments:
 
 ``m``, the model (:meth:`PositionModel.kernel_args`)
-    ``(quats, trans, positions, parents, weights, need, chains, n_chain)``;
+    ``(quats, trans, positions, parents, weights, need, chains, n_chain, blend)``;
 ``bd``, the bounds (:meth:`PositionModel.bound_args`)
-    ``(quats, trans, rel, parents, reach, theta_cap, dtrans_cap, path_angle, path_trans, C, fac)``;
+    ``(quats, trans, rel, parents, reach, theta_cap, dtrans_cap, path_angle, path_trans, C, fac, blend)``;
+
+``blend`` says how joint rotations are played between keys: ``SLERP`` (0) or ``NLERP`` (1,
+``normalize((1 - a) q_i + a q_j)``, Blender); the bounds then use ``4 tan(theta / 4)`` for
+every rotation angle ``theta`` (the nlerp bound of :mod:`~keyposes.selection.optimal.position_cost`).
 ``st``, the scan state (:func:`_scan_state`), and ``ws``, the scratch space (:func:`_workspace`).
 """
 
@@ -23,10 +27,21 @@ import numpy as np
 
 from keyposes._jit import njit
 
+SLERP = 0
+NLERP = 1
+
+
+@njit(fastmath=False, inline="always")
+def nlerp_angle(theta):
+    """A cap on the angle nlerp turns per unit of blend, from a cap ``theta`` on the whole turn:
+    ``4 tan(min(theta, pi) / 4)`` (``>= theta``; 4 at a half turn)."""
+    return 4.0 * math.tan(min(theta, math.pi) / 4.0)
+
 
 @njit(fastmath=False)
-def _setup(quats, i, j, k, th, inv_sin, sgn, small):
-    """Slerp coefficients of joint k for segment (i, j), as rotations.slerp computes them."""
+def _setup(quats, i, j, k, th, inv_sin, sgn, small, blend):
+    """Slerp coefficients of joint k for segment (i, j), as rotations.slerp computes them; for
+    nlerp the linear weights (``small``), normalised in :func:`_joint` as rotations.nlerp does."""
     d = 0.0
     for c in range(4):
         d += quats[i, k, c] * quats[j, k, c]
@@ -40,7 +55,7 @@ def _setup(quats, i, j, k, th, inv_sin, sgn, small):
     st = math.sin(theta)
     sgn[k] = s
     th[k] = theta
-    if st < 1e-8:
+    if st < 1e-8 or blend == NLERP:
         small[k] = True
         inv_sin[k] = 1.0
     else:
@@ -64,8 +79,11 @@ def _joint(quats, trans, parents, i, j, k, a, ws):
     qx = w0 * quats[i, k, 1] + w1 * quats[j, k, 1]
     qy = w0 * quats[i, k, 2] + w1 * quats[j, k, 2]
     qz = w0 * quats[i, k, 3] + w1 * quats[j, k, 3]
-    # unit up to rounding already (slerp of unit quaternions; the lerp branch only below 1e-8
-    # rad), so rotations.slerp's normalisation changes positions by ~1e-14 cm: it is left out
+    if small[k]:
+        # the linear blend (nlerp, or slerp below 1e-8 rad) normalised, as rotations.nlerp and
+        # rotations.slerp do; slerp's own weights give a unit quaternion up to rounding already
+        inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
     xx, yy, zz = qx * qx, qy * qy, qz * qz
     xy, xz, yz = qx * qy, qx * qz, qy * qz
     wx, wy, wz = qw * qx, qw * qy, qw * qz
@@ -123,7 +141,7 @@ def _segment(m, i, j, sse, stop, hint, ws):
     :func:`_workspace`. Returns ``(cost, complete)``: the exact cost when ``complete``,
     otherwise a value ``> stop`` that the cost is at least.
     """
-    quats, trans, positions, parents, weights, need, chains, n_chain = m
+    quats, trans, positions, parents, weights, need, chains, n_chain, blend = m
     th, inv_sin, sgn, small, stamp, wm, wp, tag = ws
     n_j = quats.shape[1]
     if j - i < 2:
@@ -139,7 +157,7 @@ def _segment(m, i, j, sse, stop, hint, ws):
         for c in range(n_chain[hk]):
             r = chains[hk, c]
             if stamp[r] != cur:
-                _setup(quats, i, j, r, th, inv_sin, sgn, small)
+                _setup(quats, i, j, r, th, inv_sin, sgn, small, blend)
                 stamp[r] = cur
                 tag[2] += 1
             _joint(quats, trans, parents, i, j, r, a, ws)
@@ -158,7 +176,7 @@ def _segment(m, i, j, sse, stop, hint, ws):
             if not need[k]:
                 continue
             if stamp[k] != cur:
-                _setup(quats, i, j, k, th, inv_sin, sgn, small)
+                _setup(quats, i, j, k, th, inv_sin, sgn, small, blend)
                 stamp[k] = cur
                 tag[2] += 1
             _joint(quats, trans, parents, i, j, k, a, ws)
@@ -297,6 +315,7 @@ def _tail_excluded(bd, st, anchor, direction, h, ratio):
     were taken with: the tiers (h_m, h_m+1] of lengths are ruled out one by one, with caps valid
     over each tier (scanned caps plus path length beyond, at most the global caps)."""
     quats, parents, reach, theta_cap, dcap, plc, tlc = bd[0], bd[3], bd[4], bd[5], bd[6], bd[7], bd[8]
+    nl = bd[11] == NLERP  # theta_cap is then already the nlerp cap
     mind, dmax2, g, th, dt, C = st[0], st[1], st[2], st[3], st[4], st[5]
     n, n_j = quats.shape[0], quats.shape[1]
     lim = (n - 1 - anchor) if direction > 0 else anchor
@@ -317,7 +336,10 @@ def _tail_excluded(bd, st, anchor, direction, h, ratio):
         for k in range(n_j):
             d = mind[k]
             t_scan = 4.0 * math.sqrt(max(0.0, 1.0 - d) / (1.0 + d))  # 4 tan(theta / 4) >= theta
-            th[k] = min(theta_cap[k], (t_scan + plc[hi, k] - plc[lo, k]) * (1.0 + 1e-9))
+            th_k = (t_scan + plc[hi, k] - plc[lo, k]) * (1.0 + 1e-9)
+            if nl:
+                th_k = nlerp_angle(th_k) * (1.0 + 1e-9)
+            th[k] = min(theta_cap[k], th_k)
             dt[k] = min(dcap[k], (math.sqrt(dmax2[k]) + tlc[hi, k] - tlc[lo, k]) * (1.0 + 1e-9))
             if th[k] < theta_cap[k] or dt[k] < dcap[k]:
                 saturated = False

@@ -1,9 +1,10 @@
 """Segment errors in joint positions (cm) under the played rebuild, and the bounds that make the
 position-space programmes exact.
 
-The rebuild is exactly :func:`keyposes.reconstruction.rebuilt_positions` with ``mode="slerp"``:
-between keys ``i < j`` a frame ``t`` gets ``a = (t - i) / (j - i)``, every joint's local rotation
-``slerp(q_i, q_j, a)`` (shorter arc), every local translation (offsets, replaced by position
+The rebuild is exactly :func:`keyposes.reconstruction.rebuilt_positions` with ``mode="slerp"``
+(or ``"nlerp"``, what Blender plays, with ``rebuild="nlerp"``): between keys ``i < j`` a frame
+``t`` gets ``a = (t - i) / (j - i)``, every joint's local rotation ``slerp(q_i, q_j, a)``
+(``normalize((1 - a) q_i + a q_j)`` for nlerp; shorter arc), every local translation (offsets, replaced by position
 channels where a joint has them) ``(1 - a) T_i + a T_j``, then forward kinematics. The error of
 joint ``k`` at frame ``t`` is ``e_tk = |P_tk - P^_tk|`` (cm), and a joint weight ``w_k >= 0``
 scales it (``w_k = 0``: the joint does not count). Two segment costs:
@@ -60,6 +61,13 @@ the frames scanned is taken from the smallest ``|<q_i, q_t>|`` through ``4 tan(t
 theta`` (no arccos per frame), and every cap is multiplied by ``1 + 1e-9`` so that rounding can
 only make the bounds looser. The kernels are in :mod:`keyposes.selection.optimal._position_kernels`.
 
+*nlerp.* Nlerp follows slerp's arc at another speed: the rotation angle between ``q_i`` and
+``nlerp(q_i, q_j, a)`` is at most ``a 4 tan(theta / 4)`` (the blend moves along the chord at
+constant speed ``2 sin(h / 2)``, ``h = theta / 2``, at least ``cos(h / 2)`` from 0, so its angle
+seen from 0 grows at most at ``2 tan(h / 2)``, reached at the midpoint; ``docs/selectors.md`` has
+the proof). So (2) and (3) hold with every angle cap ``theta`` replaced by ``4 tan(min(theta,
+pi) / 4)``, which increases with ``theta``; nothing else changes (the root is lerped in both).
+
 Joints with one or two rotation channels are rebuilt by ``rebuilt_positions`` through their
 Euler angles, which leaves the slerp path; they are refused here (the data in
 ``../shared/data`` has none), rather than given a rebuild that differs from the library's.
@@ -76,7 +84,7 @@ from keyposes.clip import Clip
 from keyposes.kinematics import local_translations
 from keyposes.motion import Motion, Skeleton
 from keyposes.rotations import quat_to_matrix
-from keyposes.selection.optimal._position_kernels import _chain_caps, _keys_cost, _segment, _workspace
+from keyposes.selection.optimal._position_kernels import NLERP, SLERP, _chain_caps, _keys_cost, _segment, _workspace
 
 __all__ = [
     "OBJECTIVES",
@@ -89,6 +97,8 @@ __all__ = [
 ]
 
 OBJECTIVES = ("max", "sse")
+#: The rebuilds the kernels play exactly (joint rotations blended as quaternions).
+REBUILDS = ("slerp", "nlerp")
 _LOOSE = 1.0 + 1e-9  # caps are inflated by this factor so rounding never tightens a bound
 
 
@@ -126,6 +136,8 @@ class PositionModel:
     path_trans : ndarray of shape (n_frames, n_joints)
         Cumulative translation path length of each joint (cm), the same for translations.
     joint_names : tuple of str
+    blend : int
+        How rotations are played between keys: 0 slerp, 1 nlerp (:data:`REBUILDS`).
     """
 
     quats: np.ndarray
@@ -143,6 +155,12 @@ class PositionModel:
     path_angle: np.ndarray
     path_trans: np.ndarray
     joint_names: tuple[str, ...]
+    blend: int = SLERP
+
+    @property
+    def rebuild(self) -> str:
+        """``"slerp"`` or ``"nlerp"``."""
+        return REBUILDS[self.blend]
 
     @property
     def n_frames(self) -> int:
@@ -160,7 +178,7 @@ class PositionModel:
     def kernel_args(self):
         """The model tuple ``m`` of the kernels (:mod:`~keyposes.selection.optimal._position_kernels`)."""
         return (self.quats, self.trans, self.positions, self.parents, self.weights, self.need,
-                self.chains, self.n_chain)
+                self.chains, self.n_chain, self.blend)
 
     def bound_args(self, objective: str = "max"):
         """The arrays of the length bounds; ``fac[k]`` turns a threshold into ``beta_k``."""
@@ -173,10 +191,13 @@ class PositionModel:
             fac[ok] = np.sqrt(1.0 / w[ok] ** 2 + 1.0 / wr**2)
         else:
             fac[ok] = 1.0 / w[ok] + 1.0 / wr
+        theta = self.theta_cap
+        if self.blend == NLERP:  # the angle nlerp turns per unit of blend (module notes)
+            theta = 4.0 * np.tan(np.minimum(theta, np.pi) / 4.0) * _LOOSE
         C = np.empty(self.n_joints)
-        _chain_caps(self.parents, self.reach, self.theta_cap, self.dtrans_cap, C)
-        return (self.quats, self.trans, self.rel, self.parents, self.reach, self.theta_cap, self.dtrans_cap,
-                self.path_angle, self.path_trans, C * _LOOSE, fac)
+        _chain_caps(self.parents, self.reach, theta, self.dtrans_cap, C)
+        return (self.quats, self.trans, self.rel, self.parents, self.reach, theta, self.dtrans_cap,
+                self.path_angle, self.path_trans, C * _LOOSE, fac, self.blend)
 
 
 def _angle_from(q, ref):
@@ -185,7 +206,14 @@ def _angle_from(q, ref):
     return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
 
 
-def position_model(clip: Clip, weights=None) -> PositionModel:
+def _blend(rebuild: str) -> int:
+    if rebuild not in REBUILDS:
+        raise ValueError(f"the cm optimum plays joint rotations by {' or '.join(REBUILDS)}, not {rebuild!r} "
+                         "(an Euler-channel rebuild is budgeted by the count search)")
+    return REBUILDS.index(rebuild)
+
+
+def position_model(clip: Clip, weights=None, *, rebuild: str = "slerp") -> PositionModel:
     """The arrays the position-space kernels work on, from a clip.
 
     Parameters
@@ -196,11 +224,14 @@ def position_model(clip: Clip, weights=None) -> PositionModel:
     weights : array_like of shape (n_joints,), optional
         ``w_k >= 0`` per joint (default 1 for every joint); see
         :mod:`keyposes.selection.optimal.joint_groups` for weights from body-part budgets.
+    rebuild : {"slerp", "nlerp"}
+        How the keys are played: slerp (glTF engines, USD) or nlerp (Blender).
 
     Returns
     -------
     PositionModel
     """
+    _blend(rebuild)
     skeleton = getattr(clip, "skeleton", None)
     if skeleton is None or clip.quaternions is None:
         raise ValueError("the position-space optimum needs a skeleton (marker data has no joint rotations)")
@@ -208,7 +239,8 @@ def position_model(clip: Clip, weights=None) -> PositionModel:
     # than recovering the translations from the positions, and the same to rounding)
     carrier = Motion(values=np.asarray(clip.channels, dtype=np.float64), frame_time=1.0, skeleton=skeleton)
     trans = local_translations(carrier) * float(getattr(clip, "cm_per_unit", 1.0))
-    return position_model_from_arrays(skeleton, clip.positions, clip.quaternions, weights, translations=trans)
+    return position_model_from_arrays(skeleton, clip.positions, clip.quaternions, weights, translations=trans,
+                                      rebuild=rebuild)
 
 
 def local_translations_cm(skeleton: Skeleton, positions, quaternions) -> np.ndarray:
@@ -234,10 +266,11 @@ def local_translations_cm(skeleton: Skeleton, positions, quaternions) -> np.ndar
 
 
 def position_model_from_arrays(skeleton: Skeleton, positions, quaternions, weights=None, *,
-                               translations=None) -> PositionModel:
+                               translations=None, rebuild: str = "slerp") -> PositionModel:
     """The same model from the arrays a selector receives (``Inputs.skeleton``, ``.positions``,
     ``.quaternions``): world joint positions (cm) and sign-continuous local rotations; the local
     translations (cm) are recovered from them unless given."""
+    blend = _blend(rebuild)
     n_j = skeleton.n_joints
     short = [skeleton.names[j] for j in range(n_j) if len(skeleton.rotation_order(j)) in (1, 2)]
     if short:
@@ -284,7 +317,7 @@ def position_model_from_arrays(skeleton: Skeleton, positions, quaternions, weigh
     path_trans = np.zeros(quats.shape[:2])
     np.cumsum(np.linalg.norm(np.diff(trans, axis=0), axis=-1), axis=0, out=path_trans[1:])
     return PositionModel(quats, trans, positions, rel, parents, w, need, chains, n_chain,
-                         theta_cap, dtrans_cap, reach, path_angle, path_trans, tuple(skeleton.names))
+                         theta_cap, dtrans_cap, reach, path_angle, path_trans, tuple(skeleton.names), blend)
 
 
 # ---------------------------------------------------------------------------------------

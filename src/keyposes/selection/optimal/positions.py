@@ -1,8 +1,9 @@
 """The position-space optimum: key frames judged where a viewer sees them, exactly.
 
 Costs are those of :mod:`keyposes.selection.optimal.position_cost` (joint positions in cm under the
-played slerp rebuild, ``reconstruction.rebuilt_positions(clip, keys, mode="slerp")``, with
-per-joint weights). Two programmes:
+played slerp rebuild, ``reconstruction.rebuilt_positions(clip, keys, mode="slerp")``, or the nlerp
+one, what Blender plays, with a model built with ``rebuild="nlerp"``; with per-joint weights).
+Two programmes:
 
 :func:`fewest_keys`
     The fewest keys such that every counted joint on every frame is within its budget
@@ -49,6 +50,7 @@ from keyposes.selection.optimal._position_kernels import (
 )
 from keyposes.selection.optimal.joint_groups import budget_weights
 from keyposes.selection.optimal.position_cost import (
+    REBUILDS,
     PositionModel,
     _objective,
     keys_cost,
@@ -291,13 +293,22 @@ def position_path(clip: Clip | PositionModel, *, max_keys: int, objective: str =
 # attributes ``skeleton``, ``positions`` (cm) and ``quaternions`` (the registry's Inputs).
 
 
-def _model(x, max_error: float, groups, joints, exclude) -> PositionModel:
+def _model(x, max_error: float, groups, joints, exclude, rebuild: str = "slerp") -> PositionModel:
     if getattr(x, "skeleton", None) is None or getattr(x, "quaternions", None) is None:
         raise ValueError("the position-space optimum needs a skeleton (marker data has no joint rotations)")
     weights = None
     if groups or joints or exclude:
         weights = budget_weights(x.skeleton, max_error, groups=groups, joints=joints, exclude=exclude).weights
-    return position_model_from_arrays(x.skeleton, x.positions, x.quaternions, weights)
+    return position_model_from_arrays(x.skeleton, x.positions, x.quaternions, weights, rebuild=rebuild)
+
+
+def _linear_rebuild(x) -> str:
+    """The rebuild the position objectives play for ``x`` (``Inputs.played``): slerp or nlerp."""
+    played = getattr(x, "played", "slerp")
+    if played == "cubic":
+        raise ValueError("the position objectives choose linear keys (slerp or nlerp); for cubic keys give a cm "
+                         "budget (--max-error), which is met with the fewest cubic keys")
+    return played
 
 
 def check_options(options) -> None:
@@ -320,8 +331,8 @@ def by_count(x, max_keys: int, /, *, objective: str = "max", max_segment: int | 
 def by_count_path(x, max_keys: int, /, *, objective: str = "max", max_segment: int | None = None, groups=None,
                   joints=None, exclude=()) -> PositionPath:
     """As :func:`by_count`, the whole :class:`PositionPath` (with ``exact_counts``)."""
-    return position_path(_model(x, 1.0, groups, joints, exclude), max_keys=max_keys, objective=objective,
-                         max_segment=max_segment)
+    return position_path(_model(x, 1.0, groups, joints, exclude, _linear_rebuild(x)), max_keys=max_keys,
+                         objective=objective, max_segment=max_segment)
 
 
 def fewest(x, max_error: float, measure: str, /, *, objective: str = "max", max_segment: int | None = None,
@@ -329,9 +340,16 @@ def fewest(x, max_error: float, measure: str, /, *, objective: str = "max", max_
     """The exact fewest keys for ``measure == "position_max_cm"``, else ``None`` (the caller then
     searches counts). ``groups``/``joints``/``exclude`` set per-part budgets beside ``max_error``
     (see :func:`keyposes.selection.optimal.joint_groups.budget_weights`)."""
-    if measure != MEASURE:
-        return None
-    found = fewest_keys(_model(x, max_error, groups, joints, exclude), max_error, max_segment=max_segment)
+    played = getattr(x, "played", "slerp")
+    if measure != MEASURE or played not in (*REBUILDS, "cubic"):
+        return None  # an Euler-channel rebuild: the caller searches counts
+    if played == "cubic":
+        from keyposes.selection.optimal.cubic import fewest_cubic_keys
+
+        found = fewest_cubic_keys(_model(x, max_error, groups, joints, exclude), max_error, max_segment=max_segment)
+    else:
+        found = fewest_keys(_model(x, max_error, groups, joints, exclude, played), max_error,
+                            max_segment=max_segment)
     if not found.exact:
         warnings.warn(f"optimal with max_segment={max_segment}: the {found.n_keys} keys meet the {max_error:g} cm "
                       "budget, but fewer keys with a longer segment might too (an upper bound on the fewest; raise "

@@ -21,6 +21,7 @@ from keyposes.embedding import EMBEDDINGS, embedding_params
 from keyposes.errors import SettingsError
 from keyposes.reconstruction import MODES
 from keyposes.selection import check_options, selector
+from keyposes.storage import INTERPOLATIONS
 
 __all__ = ["REBUILDS", "Budget", "Options", "Settings", "check_frames", "frame_range"]
 
@@ -138,7 +139,13 @@ class Settings:
     budget : Budget
         How many keys (a count, a rate, an error limit, or the method's own count).
     rebuild : str
-        One of :data:`REBUILDS`: how joint positions are rebuilt for the errors in cm.
+        One of :data:`REBUILDS`: how joint positions are rebuilt for the errors in cm, as the
+        target plays linear keys (slerp: glTF engines, USD; nlerp: Blender; euler: Euler curves).
+    interpolation : str
+        ``"linear"`` or ``"cubic"`` (:data:`keyposes.storage.INTERPOLATIONS`): how the keys are
+        played between them. ``"cubic"``: the errors in cm and a cm budget are those of cubic
+        keys with tangents fitted per segment (the glTF ``CUBICSPLINE`` export), and a cm
+        budget with ``optimal`` gives the fewest cubic keys.
     keep_reference_frame : bool
         Keep the converter's T-pose first frame (left out by default, as in the paper).
     random_state : int or None
@@ -166,6 +173,7 @@ class Settings:
     features: str = "channels"
     budget: Budget = field(default_factory=Budget)
     rebuild: str = "slerp"
+    interpolation: str = "linear"
     keep_reference_frame: bool = False
     random_state: int | None = 0
     embedding_options: Mapping[str, Any] = field(default_factory=Options)
@@ -177,6 +185,7 @@ class Settings:
         _choice(self.embedding, EMBEDDINGS, "embedding")
         _choice(self.features, FEATURES, "features")
         _choice(self.rebuild, REBUILDS, "rebuild")
+        _choice(self.interpolation, INTERPOLATIONS, "interpolation")
         if not isinstance(self.budget, Budget):
             raise SettingsError(f"budget must be a Budget, got {type(self.budget).__name__}")
         if not isinstance(self.keep_reference_frame, bool):
@@ -218,7 +227,8 @@ class Settings:
 
         For a method that does not embed the frames the embedding settings (``embedding``,
         ``random_state``, ``embedding_options``) are left out: they played no part, and a
-        record should not say a t-SNE ran. ``frames`` is there only when set.
+        record should not say a t-SNE ran. ``frames`` is there only when set, ``interpolation``
+        only when cubic (records of linear keys read as before).
 
         Examples
         --------
@@ -241,6 +251,8 @@ class Settings:
                 del d[k]
         if self.frames is not None:
             d["frames"] = list(self.frames)
+        if self.interpolation != "linear":
+            d["interpolation"] = self.interpolation
         return d
 
     @classmethod

@@ -163,6 +163,7 @@ def settings(args: argparse.Namespace, **changes: Any) -> Settings:
     values: dict[str, Any] = dict(
         method=getattr(args, "method", "curves"), embedding=getattr(args, "embedding", "tsne"),
         features=args.features, budget=budget(args), rebuild=args.rebuild,
+        interpolation=getattr(args, "interpolation", "linear"),
         keep_reference_frame=args.keep_reference_frame, random_state=args.random_state,
         embedding_options=embedding_options(args), selector_options=selector_options(args),
         frames=frames(args),
@@ -232,9 +233,11 @@ def add_common(p: argparse.ArgumentParser) -> None:
                    help="what is embedded: the file's channels (the paper's), joint positions in cm, or joint "
                         "quaternions (default: %(default)s)")
     p.add_argument("--rebuild", default=d.rebuild, choices=REBUILDS,
-                   help="how joint positions (errors in cm, rebuilt BVH) are rebuilt from the keys: slerp of joint "
-                        "rotations or linear interpolation of channels; channel errors always use the paper's linear "
-                        "rebuild (default: %(default)s)")
+                   help="how joint positions (errors in cm, budgets in cm, rebuilt BVH) are rebuilt from the keys, as "
+                        "the target plays them: slerp of joint rotations (glTF engines, USD), nlerp (Blender's "
+                        "quaternion curves), euler = linear interpolation of the channels (Euler curves; 'linear' is "
+                        "its older name); channel errors always use the paper's linear rebuild (default: "
+                        "%(default)s; keyposes export --target blender: nlerp)")
     p.add_argument("--random-state", type=int, default=d.random_state, metavar="S",
                    help="seed of the t-SNE embedding (default: %(default)s)")
     p.add_argument("--keep-reference-frame", action="store_true",

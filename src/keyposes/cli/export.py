@@ -29,7 +29,8 @@ def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
                        help=f"also write the key poses as keys to OUT ({kinds})")
     p.add_argument("--interpolation", choices=INTERPOLATIONS, default="linear",
                    help="between keys: linear (plays exactly the rebuild keyposes measures for --target; default) "
-                        "or cubic (glTF CUBICSPLINE, tangents fitted to the frames between keys)")
+                        "or cubic (glTF CUBICSPLINE, tangents fitted to the frames between keys; the errors in cm and "
+                        "a cm --max-error are then those of cubic keys: with --method optimal, the fewest cubic keys)")
     p.add_argument("--target", choices=TARGETS, default="spec",
                    help="who plays the file: spec (an engine that follows the glTF specification: slerp; default) "
                         "or blender (its glTF importer plays quaternion keys as nlerp): chooses the default "

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -57,6 +58,9 @@ from keyposes.selection.optimal.position_cost import (
     position_model,
     position_model_from_arrays,
 )
+
+if TYPE_CHECKING:
+    from keyposes.selection.optimal.cubic import FewestCubicKeys
 
 __all__ = [
     "MEASURE",
@@ -343,6 +347,7 @@ def fewest(x, max_error: float, measure: str, /, *, objective: str = "max", max_
     played = getattr(x, "played", "slerp")
     if measure != MEASURE or played not in (*REBUILDS, "cubic"):
         return None  # an Euler-channel rebuild: the caller searches counts
+    found: FewestKeys | FewestCubicKeys
     if played == "cubic":
         from keyposes.selection.optimal.cubic import fewest_cubic_keys
 

@@ -43,7 +43,8 @@ def main(argv=None) -> int:
         "the exact cm budget as Blender plays it (bpy " + bpy.app.version_string + f", {platform.machine()}): "
         "largest joint distance (cm) to the original, every frame",
         "",
-        f"{'clip':8s} {'budget':>7}  {'slerp keys':>10} {'Blender plays':>14}   {'nlerp keys':>10} {'Blender plays':>14}",
+        f"{'clip':8s} {'budget':>7}  {'slerp keys':>10} {'Blender plays':>14}   "
+        f"{'nlerp keys':>10} {'Blender plays':>14}",
         "-" * 74,
     ]
     with tempfile.TemporaryDirectory() as tmp:

@@ -131,9 +131,11 @@ def summary_line(r: Result) -> str:
     """One line about an extraction: keys, method, every error with its place, run time."""
     e = r.errors
     emb = f" on {r.embedding}" if r.embedding else ""
+    floats = "" if r.stored_floats is None else f", {r.stored_floats} floats stored"
+    cubic = " cubic" if r.interpolation == "cubic" else ""
     return (
-        f"{r.source}: {r.n_keys} keys of {r.n_frames_used} frames "
-        f"({100 * r.compression_ratio:.2f} %), {r.method}{emb}; "
+        f"{r.source}: {r.n_keys}{cubic} keys of {r.n_frames_used} frames "
+        f"({100 * r.compression_ratio:.2f} %{floats}), {r.method}{emb}; "
         f"MAE {e.mae:.4g}, RMSE {e.rmse:.4g}, max {e.max_abs:.4g} ({e.max_abs_channel} at frame {e.max_abs_frame}); "
         f"{point_word(r.format)} {e.position_mean_cm:.3g} cm mean, {e.position_p99_cm:.3g} cm p99, "
         f"{e.position_max_cm:.3g} cm max ({e.position_max_joint} at frame {e.position_max_frame}); "
@@ -148,13 +150,14 @@ def comparison_table(comparisons: Sequence[Comparison]) -> str:
         first, last = c.frames_used
         lines.append(f"{c.source}: {last - first + 1} frames used (file frames {first}-{last})")
         lines.append(
-            f"  {'method':<16}{'keys':>6}{'ratio %':>9}{'MAE':>10}{'RMSE':>10}{'max':>10}"
+            f"  {'method':<16}{'keys':>6}{'floats':>9}{'ratio %':>9}{'MAE':>10}{'RMSE':>10}{'max':>10}"
             f"{'mean cm':>9}{'p99 cm':>9}{'max cm':>9}{'s':>8}"
         )
         for name, ex in c.results.items():
             r = ex.result.row()
             lines.append(
-                f"  {name:<16}{r['n_keys']:>6}{100 * r['compression_ratio']:>9.2f}{r['mae']:>10.4f}{r['rmse']:>10.4f}"
+                f"  {name:<16}{r['n_keys']:>6}{r['stored_floats'] or '':>9}{100 * r['compression_ratio']:>9.2f}"
+                f"{r['mae']:>10.4f}{r['rmse']:>10.4f}"
                 f"{r['max_abs']:>10.3f}{r['position_mean_cm']:>9.3f}{r['position_p99_cm']:>9.3f}"
                 f"{r['position_max_cm']:>9.3f}{r['seconds']:>8.2f}"
             )

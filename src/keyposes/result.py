@@ -137,9 +137,10 @@ class Result:
     embedding_params : mapping or None
         Every setting the embedding ran with (defaults filled in).
     embedding_seconds : float or None
-    values_per_key : int
+    values_per_key : int or None
         Values each key stores: the file's values per frame (channels; 3 per marker). With the
-        key's time, what :attr:`stored_floats` counts.
+        key's time, what :attr:`stored_floats` counts (``None`` in a record written before it
+        was kept).
     """
 
     source: str | None
@@ -159,7 +160,7 @@ class Result:
     embedding_params: Mapping[str, Any] | None = None
     embedding_seconds: float | None = None
     joint_budgets: Mapping[str, Any] | None = None
-    values_per_key: int = 0
+    values_per_key: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "keys", tuple(int(k) for k in self.keys))
@@ -187,9 +188,12 @@ class Result:
         return str(getattr(self.settings, "interpolation", "linear"))
 
     @property
-    def stored_floats(self) -> int:
+    def stored_floats(self) -> int | None:
         """Floats the whole-pose keys store: ``n_keys x (1 + values_per_key)``, three values per
-        component for cubic keys (:func:`keyposes.storage.stored_floats`)."""
+        component for cubic keys (:func:`keyposes.storage.stored_floats`); ``None`` when the
+        values per key are not known (an older record)."""
+        if self.values_per_key is None:
+            return None
         return stored_floats(self.n_keys, self.values_per_key, self.interpolation)
 
     @property
@@ -278,7 +282,7 @@ class Result:
             errors=Errors(**d["errors"]), settings=Settings.from_dict(d["settings"]),
             length_unit=d["length_unit"], cm_per_unit=d["cm_per_unit"], seconds=d["seconds"],
             embedding_params=emb, embedding_seconds=params.get("embedding_seconds") if emb is not None else None,
-            joint_budgets=params.get("joint_budgets"), values_per_key=int(d.get("values_per_key", 0)),
+            joint_budgets=params.get("joint_budgets"), values_per_key=d.get("values_per_key"),
         )
 
     @classmethod

@@ -4,6 +4,10 @@ One module because numba's on-disk cache of a function is keyed on its own sourc
 (see :mod:`keyposes.selection._position_kernels`). The model and the argument are in
 :mod:`keyposes.selection.optimal.cubic`.
 
+Arrays travel in tuples, as in the position kernels: ``m``, the model
+``(quats, trans, positions, parents, weights, need, chains, n_chain)``, and ``ws``, the scratch
+space of :func:`workspace`.
+
 Frames are in frame units here: a segment ``(i, j)`` of ``L = j - i`` frames has
 ``s = (t - i) / L`` and Hermite basis ``b0 = L h10(s)``, ``b1 = L h11(s)``; the played value
 is the chord plus ``b0 delta0 + b1 delta1``, the deviations of the two tangents from the chord
@@ -51,8 +55,9 @@ def _normal(L, nm):
 
 
 @njit(fastmath=False)
-def _fit_joint(quats, trans, i, j, k, nm, dq, dt, sgn):
+def _fit_joint(quats, trans, i, j, k, ws):
     """Tangent deviations of joint k's aligned quaternion (dq[k], 2 x 4) and translation (dt[k], 2 x 3)."""
+    nm, dq, dt, sgn = ws[0], ws[1], ws[2], ws[3]
     L = j - i
     d = 0.0
     for c in range(4):
@@ -89,8 +94,9 @@ def _fit_joint(quats, trans, i, j, k, nm, dq, dt, sgn):
 
 
 @njit(fastmath=False)
-def _joint(quats, trans, parents, i, j, k, s, L, dq, dt, sgn, wm, wp):
+def _joint(quats, trans, parents, i, j, k, s, L, ws):
     """World rotation and position of joint k at s (its parent's must be done)."""
+    dq, dt, sgn, wm, wp = ws[1], ws[2], ws[3], ws[5], ws[6]
     b0, b1 = _basis(s, L)
     q = np.empty(4)
     n2 = 0.0
@@ -150,12 +156,13 @@ def workspace(n_joints: int):
 
 
 @njit(fastmath=False)
-def segment(quats, trans, positions, parents, weights, need, chains, n_chain, i, j, stop, hint, ws):
+def segment(m, i, j, stop, hint, ws):
     """Worst weighted joint error of the cubic segment (i, j), stopping once it exceeds ``stop``.
 
     Returns ``(cost, complete)`` as ``_position_kernels._segment`` does; ``hint`` (frame, joint)
     is tried first and updated where the segment failed. Joints are fitted when first needed."""
-    nm, dq, dt, sgn, stamp, wm, wp, tag = ws
+    quats, trans, positions, parents, weights, need, chains, n_chain = m
+    nm, stamp, wp, tag = ws[0], ws[4], ws[6], ws[7]
     n_j = quats.shape[1]
     L = j - i
     if L < 2:
@@ -172,10 +179,10 @@ def segment(quats, trans, positions, parents, weights, need, chains, n_chain, i,
         for c in range(n_chain[hk]):
             r = chains[hk, c]
             if stamp[r] != cur:
-                _fit_joint(quats, trans, i, j, r, nm, dq, dt, sgn)
+                _fit_joint(quats, trans, i, j, r, ws)
                 stamp[r] = cur
                 tag[2] += 1
-            _joint(quats, trans, parents, i, j, r, s, fL, dq, dt, sgn, wm, wp)
+            _joint(quats, trans, parents, i, j, r, s, fL, ws)
             tag[1] += 1
             if weights[r] > 0.0:
                 e = weights[r] * _err(positions, ht, r, wp)
@@ -190,10 +197,10 @@ def segment(quats, trans, positions, parents, weights, need, chains, n_chain, i,
             if not need[k]:
                 continue
             if stamp[k] != cur:
-                _fit_joint(quats, trans, i, j, k, nm, dq, dt, sgn)
+                _fit_joint(quats, trans, i, j, k, ws)
                 stamp[k] = cur
                 tag[2] += 1
-            _joint(quats, trans, parents, i, j, k, s, fL, dq, dt, sgn, wm, wp)
+            _joint(quats, trans, parents, i, j, k, s, fL, ws)
             tag[1] += 1
             if weights[k] > 0.0:
                 e = weights[k] * _err(positions, t, k, wp)
@@ -254,12 +261,13 @@ def _no_cubic_fits(root, i, m, e):
 
 
 @njit
-def bfs(quats, trans, positions, parents, weights, need, chains, n_chain, budget, max_seg, ws):
+def bfs(m, budget, max_seg, ws):
     """Breadth-first search for the fewest cubic keys within ``budget`` over segments of at most
     ``max_seg`` frames. From each start the ends are scanned forward until the root's cubic
     witness (:func:`_no_cubic_fits`) proves that no longer segment keeps the root within its
     budget, or the cap. Returns parents, segments costed, and whether no scan was cut by the cap."""
-    n = quats.shape[0]
+    positions, weights = m[2], m[4]
+    n = positions.shape[0]
     level = np.full(n, -1, dtype=np.int64)
     parent = np.full(n, -1, dtype=np.int64)
     level[0] = 0
@@ -288,8 +296,7 @@ def bfs(quats, trans, positions, parents, weights, need, chains, n_chain, budget
                 if level[j] >= 0:
                     continue
                 costed += 1
-                _, ok = segment(quats, trans, positions, parents, weights, need, chains, n_chain, i, j, budget,
-                                hint, ws)
+                _, ok = segment(m, i, j, budget, hint, ws)
                 if ok:
                     level[j] = depth
                     parent[j] = i
@@ -303,13 +310,12 @@ def bfs(quats, trans, positions, parents, weights, need, chains, n_chain, budget
 
 
 @njit
-def keys_cost(quats, trans, positions, parents, weights, need, chains, n_chain, keys, ws):
+def keys_cost(m, keys, ws):
     """Worst weighted joint error of cubic keys (every segment in full)."""
     hint = np.full(2, -1, dtype=np.int64)
     worst = 0.0
     for s in range(keys.shape[0] - 1):
-        c, _ = segment(quats, trans, positions, parents, weights, need, chains, n_chain, keys[s], keys[s + 1],
-                       np.inf, hint, ws)
+        c, _ = segment(m, keys[s], keys[s + 1], np.inf, hint, ws)
         worst = max(worst, c)
     return worst
 
@@ -317,7 +323,7 @@ def keys_cost(quats, trans, positions, parents, weights, need, chains, n_chain, 
 @njit
 def play(quats, trans, parents, keys, ws, out):
     """World positions of every joint at every frame as the cubic keys play (``out``: n x J x 3)."""
-    nm, dq, dt, sgn, _, wm, wp, _ = ws
+    nm, dq, dt, sgn, wp = ws[0], ws[1], ws[2], ws[3], ws[6]
     n_j = quats.shape[1]
     for s in range(keys.shape[0] - 1):
         i, j = keys[s], keys[s + 1]
@@ -325,7 +331,7 @@ def play(quats, trans, parents, keys, ws, out):
         _normal(max(L, 2), nm)
         for k in range(n_j):
             if L >= 2:
-                _fit_joint(quats, trans, i, j, k, nm, dq, dt, sgn)
+                _fit_joint(quats, trans, i, j, k, ws)
             else:
                 dq[k] = 0.0
                 dt[k] = 0.0
@@ -336,6 +342,6 @@ def play(quats, trans, parents, keys, ws, out):
         last = j + 1 if s == keys.shape[0] - 2 else j
         for t in range(i, last):
             for k in range(n_j):
-                _joint(quats, trans, parents, i, j, k, (t - i) / float(L), float(L), dq, dt, sgn, wm, wp)
+                _joint(quats, trans, parents, i, j, k, (t - i) / float(L), float(L), ws)
                 for c in range(3):
                     out[t, k, c] = wp[k, c]

@@ -94,7 +94,7 @@ def cubic_positions(clip: Clip | PositionModel, keys) -> np.ndarray:
 def cubic_keys_error(clip: Clip | PositionModel, keys, *, weights=None) -> float:
     """The worst weighted joint error (cm) of the cubic rebuild from ``keys`` (clip rows)."""
     model = _model(clip, weights)
-    return float(kern.keys_cost(*_arrays(model), np.asarray(keys, dtype=np.int64),
+    return float(kern.keys_cost(_arrays(model), np.asarray(keys, dtype=np.int64),
                                 kern.workspace(model.n_joints)))
 
 
@@ -130,7 +130,7 @@ def fewest_cubic_keys(clip: Clip | PositionModel, max_error: float, *, weights=N
         if isinstance(max_segment, bool) or int(max_segment) != max_segment or max_segment < 1:
             raise ValueError(f"max_segment must be a positive whole number of frames, got {max_segment!r}")
         max_seg = min(int(max_segment), n - 1)
-    parent, costed, uncut = kern.bfs(*_arrays(model), budget, max_seg, kern.workspace(model.n_joints))
+    parent, costed, uncut = kern.bfs(_arrays(model), budget, max_seg, kern.workspace(model.n_joints))
     keys = [n - 1]
     while keys[-1] != 0:
         keys.append(int(parent[keys[-1]]))

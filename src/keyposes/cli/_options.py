@@ -189,10 +189,17 @@ def selector_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def settings(args: argparse.Namespace, **changes: Any) -> Settings:
-    """The :class:`Settings` of an ``extract``-like command (checked before any file is read)."""
+    """The :class:`Settings` of an ``extract``-like command (checked before any file is read).
+    ``--rebuild`` not given where ``--target`` is (``export``, ``extract --export``): the rebuild
+    the target plays (nlerp for Blender)."""
+    rebuild = args.rebuild
+    if rebuild is None:
+        from keyposes.exporters import rebuild_for
+
+        rebuild = rebuild_for(getattr(args, "target", "spec"))
     values: dict[str, Any] = dict(
         method=getattr(args, "method", Settings.method), embedding=getattr(args, "embedding", Settings.embedding),
-        features=args.features, budget=budget(args), rebuild=args.rebuild,
+        features=args.features, budget=budget(args), rebuild=rebuild,
         interpolation=getattr(args, "interpolation", "linear"),
         keep_reference_frame=args.keep_reference_frame, random_state=args.random_state,
         embedding_options=embedding_options(args), selector_options=selector_options(args),

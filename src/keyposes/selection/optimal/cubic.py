@@ -37,7 +37,7 @@ from keyposes.clip import Clip
 from keyposes.selection.optimal import _cubic_kernels as kern
 from keyposes.selection.optimal.position_cost import PositionModel, position_model
 
-__all__ = ["FewestCubicKeys", "brute_force", "cubic_keys_error", "cubic_positions", "fewest_cubic_keys"]
+__all__ = ["FewestCubicKeys", "cubic_keys_error", "cubic_positions", "fewest_cubic_keys"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,17 +136,3 @@ def fewest_cubic_keys(clip: Clip | PositionModel, max_error: float, *, weights=N
         keys.append(int(parent[keys[-1]]))
     k = np.array(keys[::-1], dtype=np.int64)
     return FewestCubicKeys(k, budget, cubic_keys_error(model, k), bool(uncut), int(costed))
-
-
-def brute_force(clip: Clip | PositionModel, max_error: float, *, weights=None) -> np.ndarray:
-    """The fewest cubic keys by trying every key set, smallest first (tiny clips only)."""
-    import itertools
-
-    model = _model(clip, weights)
-    n = model.n_frames
-    for n_keys in range(2, n + 1):
-        for inner in itertools.combinations(range(1, n - 1), n_keys - 2):
-            keys = np.array((0, *inner, n - 1), dtype=np.int64)
-            if cubic_keys_error(model, keys) <= max_error:
-                return keys
-    raise AssertionError("every frame a key always meets the budget")

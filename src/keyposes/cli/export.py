@@ -9,12 +9,12 @@ from __future__ import annotations
 import argparse
 
 from keyposes.cli import _options as o
-from keyposes.exporters import EXPORT_SUFFIXES, INTERPOLATIONS, TARGETS, check_export, export
+from keyposes.exporters import EXPORT_SUFFIXES, INTERPOLATIONS, TARGETS, check_export, export, rebuild_for
 from keyposes.motion import Motion
 from keyposes.outputs import dumps, summary_line
 from keyposes.pipeline import extract
 
-__all__ = ["add", "add_export_options", "run"]
+__all__ = ["add", "add_export_options", "resolve_rebuild", "run"]
 
 
 def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
@@ -35,8 +35,14 @@ def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
                    help="who plays the file: spec (an engine that follows the glTF specification: slerp; default) "
                         "or blender (its glTF importer plays quaternion keys as nlerp): chooses the default "
                         "--rebuild, so that the errors and a --max-error budget hold where the keys are played")
-    # None: not given, resolved from --target by _options.settings
+    # None: not given, resolved from --target by resolve_rebuild (or _options.settings)
     p.set_defaults(rebuild=None)
+
+
+def resolve_rebuild(args: argparse.Namespace) -> None:
+    """``args.rebuild`` from ``--target`` where ``--rebuild`` was not given (nlerp for Blender)."""
+    if getattr(args, "rebuild", "slerp") is None:
+        args.rebuild = rebuild_for(getattr(args, "target", "spec"))
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -63,6 +69,7 @@ def write(motion: Motion, keys, args: argparse.Namespace) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    resolve_rebuild(args)
     settings = o.settings(args)
     motion = o.read_one(args.file, args)
     check(motion, args)

@@ -39,6 +39,7 @@ def add(sub: argparse._SubParsersAction) -> None:
 def extract_one(path: str | Path, args: argparse.Namespace, *, out_dir: str | Path | None = None,
                 bvh: bool = False) -> tuple[Extraction, Motion, list[Path]]:
     """Settings, outputs and the file checked; then extract and write."""
+    export_command.resolve_rebuild(args)
     settings = o.settings(args)
     out = o.out_folder(out_dir)
     motion = o.read_one(path, args)

@@ -35,7 +35,7 @@ import numpy as np
 
 from keyposes.clip import Clip
 from keyposes.selection.optimal import _cubic_kernels as kern
-from keyposes.selection.optimal.position_cost import PositionModel, position_model
+from keyposes.selection.optimal.position_cost import PositionModel, _check_budget, position_model
 
 __all__ = ["FewestCubicKeys", "cubic_keys_error", "cubic_positions", "fewest_cubic_keys"]
 
@@ -117,8 +117,6 @@ def fewest_cubic_keys(clip: Clip | PositionModel, max_error: float, *, weights=N
     -------
     FewestCubicKeys
     """
-    from keyposes.selection.optimal.positions import _check_budget
-
     budget = _check_budget(max_error)
     model = _model(clip, weights)
     n = model.n_frames

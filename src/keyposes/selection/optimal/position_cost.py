@@ -324,6 +324,14 @@ def position_model_from_arrays(skeleton: Skeleton, positions, quaternions, weigh
 # The segment kernel
 
 
+def _check_budget(max_error) -> float:
+    if isinstance(max_error, bool) or not isinstance(max_error, (int, float, np.floating, np.integer)):
+        raise ValueError(f"max_error must be a number of centimetres, got {max_error!r}")
+    if not (math.isfinite(max_error) and max_error >= 0):
+        raise ValueError(f"max_error must be a finite number >= 0, got {max_error!r}")
+    return float(max_error)
+
+
 def _objective(objective: str) -> bool:
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r}; choose one of {', '.join(OBJECTIVES)}")

@@ -31,7 +31,6 @@ See ``docs/selectors.md`` ("optimal in joint positions") for the argument and th
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -53,6 +52,7 @@ from keyposes.selection.optimal.joint_groups import budget_weights
 from keyposes.selection.optimal.position_cost import (
     REBUILDS,
     PositionModel,
+    _check_budget,
     _objective,
     keys_cost,
     position_model,
@@ -117,14 +117,6 @@ class FewestKeys:
     @property
     def n_keys(self) -> int:
         return int(self.keys.shape[0])
-
-
-def _check_budget(max_error) -> float:
-    if isinstance(max_error, bool) or not isinstance(max_error, (int, float, np.floating, np.integer)):
-        raise ValueError(f"max_error must be a number of centimetres, got {max_error!r}")
-    if not (math.isfinite(max_error) and max_error >= 0):
-        raise ValueError(f"max_error must be a finite number >= 0, got {max_error!r}")
-    return float(max_error)
 
 
 def fewest_keys(clip: Clip | PositionModel, max_error: float, *, weights=None,

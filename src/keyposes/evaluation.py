@@ -21,8 +21,35 @@ from keyposes.contacts import Contacts, clip_contacts
 from keyposes.errors import SettingsError
 from keyposes.foot_skate import SKATE_FIELDS, skate_errors
 from keyposes.reconstruction import MODES, interpolate, rebuilt_positions
+from keyposes.storage import INTERPOLATIONS
 
-__all__ = ["Evaluation", "error_of_keys", "evaluate"]
+__all__ = ["Evaluation", "error_of_keys", "evaluate", "played_positions"]
+
+
+def played_positions(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp",
+                     interpolation: str = "linear") -> NDArray[np.float64]:
+    """Joint (marker) positions in cm of the clip played from ``keys`` (clip rows).
+
+    ``interpolation="linear"``: :func:`keyposes.reconstruction.rebuilt_positions` with
+    ``mode=rebuild``. ``"cubic"``: what the glTF ``CUBICSPLINE`` export of the keys plays
+    (tangents fitted per segment; :func:`keyposes.selection.optimal.cubic.cubic_positions`), whatever
+    the rebuild (quaternion components are blended, then normalised, in every target).
+    """
+    if interpolation not in INTERPOLATIONS:
+        raise SettingsError(f"unknown interpolation {interpolation!r}; choose one of {', '.join(INTERPOLATIONS)}")
+    if interpolation == "linear":
+        return rebuilt_positions(clip, keys, mode=rebuild)
+    keys = np.asarray(keys, dtype=np.int64)
+    if clip.quaternions is None:  # marker data: each coordinate its own Hermite curve
+        from keyposes.exporters._tangents import evaluate_cubic, fit_tangents
+
+        flat = clip.positions.reshape(clip.n_frames, -1)
+        a, b = fit_tangents(keys, flat, 1.0)
+        out = evaluate_cubic(keys.astype(np.float64), flat[keys], a, b, np.arange(clip.n_frames, dtype=np.float64))
+        return out.reshape(clip.positions.shape)
+    from keyposes.selection.optimal.cubic import cubic_positions
+
+    return cubic_positions(clip, keys)
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,7 +80,8 @@ class Evaluation:
     errors: dict[str, Any]
 
 
-def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", contacts: Contacts | None = None) -> Evaluation:
+def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", interpolation: str = "linear",
+             contacts: Contacts | None = None) -> Evaluation:
     """Rebuild ``clip`` from ``keys`` (clip rows) and measure the errors.
 
     Parameters
@@ -61,9 +89,12 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", contacts: C
     clip : Clip
     keys : array_like of int, shape (n_keys,)
         Sorted unique clip rows, the first and last included.
-    rebuild : {"slerp", "linear"}
-        Joint positions from slerped joint rotations (what an animation system plays) or
-        from forward kinematics of the linearly rebuilt channels.
+    rebuild : {"slerp", "nlerp", "euler", "linear"}
+        Joint positions from slerped joint rotations (glTF engines, USD), nlerped ones
+        (Blender's quaternion curves), or forward kinematics of the linearly rebuilt channels
+        (``"euler"`` = ``"linear"``: Euler curves).
+    interpolation : {"linear", "cubic"}
+        ``"cubic"``: joint positions of the cubic keys (:func:`played_positions`).
     contacts : Contacts, optional
         The original's foot contacts, for the skate measures
         (:func:`keyposes.foot_skate.skate_errors`); found with the defaults when not given.
@@ -84,7 +115,7 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", contacts: C
         raise SettingsError(f"unknown rebuild {rebuild!r}; choose one of {', '.join(MODES)}")
     keys = np.asarray(keys, dtype=np.int64)
     X_r = interpolate(clip.channels, keys)
-    P_r = rebuilt_positions(clip, keys, mode=rebuild)
+    P_r = played_positions(clip, keys, rebuild=rebuild, interpolation=interpolation)
     errors = metrics.channel_errors(clip.channels, X_r, clip.rotation_columns)
     if clip.positions_known:
         errors.update(metrics.position_errors(clip.positions, P_r, clip.joint_names))
@@ -105,9 +136,11 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", contacts: C
 
 
 def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp",
+                  interpolation: str = "linear",
                   budgets: NDArray[np.float64] | None = None) -> Callable[[NDArray[np.int64]], float]:
     """``keys -> error``: the ``measure`` (one of :data:`keyposes.metrics.MEASURES`) of the
-    clip rebuilt from ``keys``, for an error budget; cm for ``position_*``, channel units else.
+    clip rebuilt from ``keys`` (positions as :func:`played_positions` plays them), for an error
+    budget; cm for ``position_*``, channel units else.
 
     With ``budgets`` (per-frame and joint budgets in cm, shape (n_frames, n_joints), for
     ``position_max_cm`` only), the error is ``E * max_tk e_tk / budgets_tk`` with ``E`` the
@@ -122,7 +155,8 @@ def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp",
         E = float(np.max(B[np.isfinite(B)]))
 
         def scaled(keys: NDArray[np.int64]) -> float:
-            d = metrics.position_distances(clip.positions, rebuilt_positions(clip, keys, mode=rebuild))
+            d = metrics.position_distances(clip.positions, played_positions(clip, keys, rebuild=rebuild,
+                                                                             interpolation=interpolation))
             with np.errstate(invalid="ignore"):
                 r = np.where(np.isfinite(B), d / B, 0.0)
             return float(E * np.nanmax(r))
@@ -134,7 +168,7 @@ def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp",
                                 "(--error-measure mae or max_abs)")
 
         def error(keys: NDArray[np.int64]) -> float:
-            P_r = rebuilt_positions(clip, keys, mode=rebuild)
+            P_r = played_positions(clip, keys, rebuild=rebuild, interpolation=interpolation)
             return float(metrics.position_errors(clip.positions, P_r)[measure])
 
         return error

@@ -160,7 +160,9 @@ def extract(
             embeddings = embeddings or Embeddings(clip, progress)
             Y, embedding_seconds = embeddings.get(settings)
         t0 = time.perf_counter()
-        x = inputs_for(clip, settings.method, features=settings.features, embedding=Y)
+        interpolation = getattr(settings, "interpolation", "linear")
+        played = "cubic" if interpolation == "cubic" else settings.rebuild
+        x = inputs_for(clip, settings.method, features=settings.features, embedding=Y, played=played)
         budget = settings.budget
         found = resolve(settings.constraints, clip, frame_budgets=budget.frame_budgets)
         n_joints = clip.positions.shape[1]
@@ -168,10 +170,10 @@ def extract(
                       frame_budgets=found.frame_matrix(n_joints))
         error = None
         if budget.max_error is not None:
-            error = error_of_keys(clip, budget.measure, rebuild=settings.rebuild,
+            error = error_of_keys(clip, budget.measure, rebuild=settings.rebuild, interpolation=interpolation,
                                   budgets=found.budget_matrix(n_joints, budget.max_error))
         keys = select(x, settings.method, budget, error=error, rules=rules, **settings.selector_options)
-        ev = evaluate(clip, keys, rebuild=settings.rebuild, contacts=found.contacts)
+        ev = evaluate(clip, keys, rebuild=settings.rebuild, interpolation=interpolation, contacts=found.contacts)
     seconds = time.perf_counter() - t0 + (embedding_seconds or 0.0)
     curves = None
     if Y is not None:

@@ -22,25 +22,26 @@ from keyposes.foot_skate import SKATE_FIELDS
 from keyposes.motion import Motion
 from keyposes.selection import method_key
 from keyposes.settings import Options, Settings
+from keyposes.storage import stored_floats
 
 __all__ = ["BATCH_COLUMNS", "COMPARE_COLUMNS", "TABLE_COLUMNS", "Errors", "Extraction", "Result"]
 
 #: Columns of the comparison table and CSV (after source and method).
 TABLE_COLUMNS = (
-    "n_keys", "compression_ratio", "mae", "rmse", "max_abs",
+    "n_keys", "stored_floats", "compression_ratio", "mae", "rmse", "max_abs",
     "position_mean_cm", "position_p99_cm", "position_max_cm",
     "skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original", "seconds",
 )
 #: One method's entry in a comparison record (``keyposes compare --json``).
 COMPARE_COLUMNS = (
-    "keys", "n_keys", "compression_ratio", "mae", "rmse", "max_abs", "position_mean_cm", "position_p99_cm",
-    "position_max_cm", "position_max_frame", "position_max_joint",
+    "keys", "n_keys", "stored_floats", "compression_ratio", "mae", "rmse", "max_abs", "position_mean_cm",
+    "position_p99_cm", "position_max_cm", "position_max_frame", "position_max_joint",
     "skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original", "seconds",
 )
 #: One clip's row in a batch summary (``summary.json`` and ``summary.csv``).
 BATCH_COLUMNS = (
-    "source", "n_frames_used", "n_keys", "compression_ratio", "mae", "position_mean_cm", "position_p99_cm",
-    "position_max_cm", "position_max_frame", "position_max_joint",
+    "source", "n_frames_used", "n_keys", "stored_floats", "compression_ratio", "mae", "position_mean_cm",
+    "position_p99_cm", "position_max_cm", "position_max_frame", "position_max_joint",
     "skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original", "seconds",
 )
 
@@ -165,6 +166,10 @@ class Result:
     embedding_params : mapping or None
         Every setting the embedding ran with (defaults filled in).
     embedding_seconds : float or None
+    values_per_key : int or None
+        Values each key stores: the file's values per frame (channels; 3 per marker). With the
+        key's time, what :attr:`stored_floats` counts (``None`` in a record written before it
+        was kept).
     """
 
     source: str | None
@@ -184,6 +189,7 @@ class Result:
     embedding_params: Mapping[str, Any] | None = None
     embedding_seconds: float | None = None
     joint_budgets: Mapping[str, Any] | None = None
+    values_per_key: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "keys", tuple(int(k) for k in self.keys))
@@ -206,6 +212,20 @@ class Result:
         return len(self.keys)
 
     @property
+    def interpolation(self) -> str:
+        """How the keys are played between them: ``"linear"`` or ``"cubic"`` (the settings')."""
+        return str(getattr(self.settings, "interpolation", "linear"))
+
+    @property
+    def stored_floats(self) -> int | None:
+        """Floats the whole-pose keys store: ``n_keys x (1 + values_per_key)``, three values per
+        component for cubic keys (:func:`keyposes.storage.stored_floats`); ``None`` when the
+        values per key are not known (an older record)."""
+        if self.values_per_key is None:
+            return None
+        return stored_floats(self.n_keys, self.values_per_key, self.interpolation)
+
+    @property
     def n_frames_used(self) -> int:
         return self.frames_used[1] - self.frames_used[0] + 1
 
@@ -223,6 +243,7 @@ class Result:
             "keys": list(self.keys),
             "n_frames_used": self.n_frames_used,
             "n_keys": self.n_keys,
+            "stored_floats": self.stored_floats,
             "compression_ratio": self.compression_ratio,
             **self.errors.to_json(),
             "seconds": self.seconds,
@@ -258,6 +279,8 @@ class Result:
             "random_state": s.random_state,
             "keys": list(self.keys),
             "n_keys": self.n_keys,
+            "values_per_key": self.values_per_key,
+            "stored_floats": self.stored_floats,
             "compression_ratio": self.compression_ratio,
             "errors": self.errors.to_json(),
             "length_unit": self.length_unit,
@@ -288,7 +311,7 @@ class Result:
             errors=Errors(**d["errors"]), settings=Settings.from_dict(d["settings"]),
             length_unit=d["length_unit"], cm_per_unit=d["cm_per_unit"], seconds=d["seconds"],
             embedding_params=emb, embedding_seconds=params.get("embedding_seconds") if emb is not None else None,
-            joint_budgets=params.get("joint_budgets"),
+            joint_budgets=params.get("joint_budgets"), values_per_key=d.get("values_per_key"),
         )
 
     @classmethod
@@ -305,7 +328,7 @@ class Result:
             length_unit=motion.length_unit, cm_per_unit=motion.cm_per_unit, seconds=seconds,
             embedding_params=settings.embedding_params() if embeds else None,
             embedding_seconds=embedding_seconds if embeds else None,
-            joint_budgets=joint_budgets(clip, settings),
+            joint_budgets=joint_budgets(clip, settings), values_per_key=int(motion.values.shape[1]),
         )
 
 

@@ -191,10 +191,18 @@ def selector_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def settings(args: argparse.Namespace, **changes: Any) -> Settings:
-    """The :class:`Settings` of an ``extract``-like command (checked before any file is read)."""
+    """The :class:`Settings` of an ``extract``-like command (checked before any file is read).
+    ``--rebuild`` not given where ``--target`` is (``export``, ``extract --export``): the rebuild
+    the target plays (nlerp for Blender)."""
+    rebuild = args.rebuild
+    if rebuild is None:
+        from keyposes.exporters import rebuild_for
+
+        rebuild = rebuild_for(getattr(args, "target", "spec"))
     values: dict[str, Any] = dict(
         method=getattr(args, "method", Settings.method), embedding=getattr(args, "embedding", Settings.embedding),
-        features=args.features, budget=budget(args), rebuild=args.rebuild,
+        features=args.features, budget=budget(args), rebuild=rebuild,
+        interpolation=getattr(args, "interpolation", "linear"),
         keep_reference_frame=args.keep_reference_frame, random_state=args.random_state,
         embedding_options=embedding_options(args), selector_options=selector_options(args),
         frames=frames(args), constraints=key_constraints(args),
@@ -268,9 +276,11 @@ def add_common(p: argparse.ArgumentParser) -> None:
                    help="what is embedded: the file's channels (the paper's), joint positions in cm, or joint "
                         "quaternions (default: %(default)s)")
     p.add_argument("--rebuild", default=d.rebuild, choices=REBUILDS,
-                   help="how joint positions (errors in cm, rebuilt BVH) are rebuilt from the keys: slerp of joint "
-                        "rotations or linear interpolation of channels; channel errors always use the paper's linear "
-                        "rebuild (default: %(default)s)")
+                   help="how joint positions (errors in cm, budgets in cm, rebuilt BVH) are rebuilt from the keys, as "
+                        "the target plays them: slerp of joint rotations (glTF engines, USD), nlerp (Blender's "
+                        "quaternion curves), euler = linear interpolation of the channels (Euler curves; 'linear' is "
+                        "its older name); channel errors always use the paper's linear rebuild (default: "
+                        "%(default)s; keyposes export --target blender: nlerp)")
     p.add_argument("--random-state", type=int, default=d.random_state, metavar="S",
                    help="seed of the t-SNE embedding (default: %(default)s)")
     p.add_argument("--keep-reference-frame", action="store_true",

@@ -18,6 +18,7 @@ from keyposes.plot._style import (
     _target_axes,
     method_label,
 )
+from keyposes.reconstruction import describe_mode
 
 # --------------------------------------------------------------------------- errors
 
@@ -84,7 +85,7 @@ def plot_errors(ex, comparison=None, *, fig=None, time="frame"):
         ax.grid(alpha=0.25)
         _legend(ax, loc="upper right", fontsize="small", framealpha=0.85)
     rebuild = ex.result.settings.rebuild
-    how = "slerp of joint rotations" if rebuild == "slerp" and ex.clip.skeleton is not None else "linear interpolation"
+    how = describe_mode(rebuild, skeleton=ex.clip.skeleton is not None)
     axes[0].set_title(f"Rebuild error over time: {_describe(ex)}\nchannels: linear interpolation between keys "
                       "(the paper's)")
     if errors.positions_known:

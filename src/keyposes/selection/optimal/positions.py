@@ -1,8 +1,9 @@
 """The position-space optimum: key frames judged where a viewer sees them, exactly.
 
 Costs are those of :mod:`keyposes.selection.optimal.position_cost` (joint positions in cm under the
-played slerp rebuild, ``reconstruction.rebuilt_positions(clip, keys, mode="slerp")``, with
-per-joint weights). Two programmes:
+played slerp rebuild, ``reconstruction.rebuilt_positions(clip, keys, mode="slerp")``, or the nlerp
+one, what Blender plays, with a model built with ``rebuild="nlerp"``; with per-joint weights).
+Two programmes:
 
 :func:`fewest_keys`
     The fewest keys such that every counted joint on every frame is within its budget
@@ -30,9 +31,9 @@ See ``docs/selectors.md`` ("optimal in joint positions") for the argument and th
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -49,12 +50,17 @@ from keyposes.selection.optimal._position_kernels import (
 )
 from keyposes.selection.optimal.joint_groups import budget_weights
 from keyposes.selection.optimal.position_cost import (
+    REBUILDS,
     PositionModel,
+    _check_budget,
     _objective,
     keys_cost,
     position_model,
     position_model_from_arrays,
 )
+
+if TYPE_CHECKING:
+    from keyposes.selection.optimal.cubic import FewestCubicKeys
 
 __all__ = [
     "MEASURE",
@@ -111,14 +117,6 @@ class FewestKeys:
     @property
     def n_keys(self) -> int:
         return int(self.keys.shape[0])
-
-
-def _check_budget(max_error) -> float:
-    if isinstance(max_error, bool) or not isinstance(max_error, (int, float, np.floating, np.integer)):
-        raise ValueError(f"max_error must be a number of centimetres, got {max_error!r}")
-    if not (math.isfinite(max_error) and max_error >= 0):
-        raise ValueError(f"max_error must be a finite number >= 0, got {max_error!r}")
-    return float(max_error)
 
 
 def fewest_keys(clip: Clip | PositionModel, max_error: float, *, weights=None,
@@ -305,14 +303,24 @@ def position_path(clip: Clip | PositionModel, *, max_keys: int, objective: str =
 # attributes ``skeleton``, ``positions`` (cm) and ``quaternions`` (the registry's Inputs).
 
 
-def _model(x, max_error: float, groups, joints, exclude, frame_budgets=None) -> PositionModel:
+def _model(x, max_error: float, groups, joints, exclude, frame_budgets=None, rebuild: str = "slerp") -> PositionModel:
     if getattr(x, "skeleton", None) is None or getattr(x, "quaternions", None) is None:
         raise ValueError("the position-space optimum needs a skeleton (marker data has no joint rotations)")
     weights = None
     if groups or joints or exclude:
         weights = budget_weights(x.skeleton, max_error, groups=groups, joints=joints, exclude=exclude).weights
     return position_model_from_arrays(x.skeleton, x.positions, x.quaternions, weights, frame_budgets=frame_budgets,
-                                      max_error=max_error if frame_budgets is not None else None)
+                                      max_error=max_error if frame_budgets is not None else None,
+                                      rebuild=rebuild)
+
+
+def _linear_rebuild(x) -> str:
+    """The rebuild the position objectives play for ``x`` (``Inputs.played``): slerp or nlerp."""
+    played = getattr(x, "played", "slerp")
+    if played == "cubic":
+        raise ValueError("the position objectives choose linear keys (slerp or nlerp); for cubic keys give a cm "
+                         "budget (--max-error), which is met with the fewest cubic keys")
+    return played
 
 
 def check_options(options) -> None:
@@ -335,8 +343,8 @@ def by_count(x, max_keys: int, /, *, objective: str = "max", max_segment: int | 
 def by_count_path(x, max_keys: int, /, *, objective: str = "max", max_segment: int | None = None, groups=None,
                   joints=None, exclude=()) -> PositionPath:
     """As :func:`by_count`, the whole :class:`PositionPath` (with ``exact_counts``)."""
-    return position_path(_model(x, 1.0, groups, joints, exclude), max_keys=max_keys, objective=objective,
-                         max_segment=max_segment)
+    return position_path(_model(x, 1.0, groups, joints, exclude, rebuild=_linear_rebuild(x)), max_keys=max_keys,
+                         objective=objective, max_segment=max_segment)
 
 
 def fewest(x, max_error: float, measure: str, /, *, objective: str = "max", max_segment: int | None = None,
@@ -345,10 +353,20 @@ def fewest(x, max_error: float, measure: str, /, *, objective: str = "max", max_
     searches counts). ``groups``/``joints``/``exclude`` set per-part budgets beside ``max_error``
     (see :func:`keyposes.selection.optimal.joint_groups.budget_weights`); ``frame_budgets`` and
     ``min_spacing`` as :func:`fewest_keys`."""
-    if measure != MEASURE:
-        return None
-    found = fewest_keys(_model(x, max_error, groups, joints, exclude, frame_budgets), max_error,
-                        max_segment=max_segment, min_spacing=min_spacing)
+    played = getattr(x, "played", "slerp")
+    if measure != MEASURE or played not in (*REBUILDS, "cubic"):
+        return None  # an Euler-channel rebuild: the caller searches counts
+    found: FewestKeys | FewestCubicKeys
+    if played == "cubic":
+        if frame_budgets is not None or min_spacing > 1:
+            raise ValueError("per-frame budgets (--foot-drift, contact budgets) and --min-spacing are not "
+                             "supported with cubic keys yet; drop them or use linear keys")
+        from keyposes.selection.optimal.cubic import fewest_cubic_keys
+
+        found = fewest_cubic_keys(_model(x, max_error, groups, joints, exclude), max_error, max_segment=max_segment)
+    else:
+        found = fewest_keys(_model(x, max_error, groups, joints, exclude, frame_budgets, rebuild=played), max_error,
+                            max_segment=max_segment, min_spacing=min_spacing)
     if not found.exact:
         warnings.warn(f"optimal with max_segment={max_segment}: the {found.n_keys} keys meet the {max_error:g} cm "
                       "budget, but fewer keys with a longer segment might too (an upper bound on the fewest; raise "

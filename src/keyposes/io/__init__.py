@@ -1,6 +1,7 @@
 """Reading and writing motion files, dispatched on the file suffix.
 
-``read`` knows ``.bvh``, ``.c3d``, and ``.asf`` + ``.amc`` (ASF/AMC pairs); ``write``
+``read`` knows ``.bvh``, ``.c3d``, ``.fbx`` (with the extra ``fbx``) and ``.asf`` + ``.amc``
+(ASF/AMC pairs); ``write``
 writes BVH. Writes are atomic and never replace the file a clip was read from.
 """
 
@@ -16,16 +17,16 @@ from keyposes.io.c3d import read_c3d
 __all__ = ["read", "read_all", "write", "read_bvh", "write_bvh", "read_c3d", "TruncatedMotionWarning",
            "ExtraMotionWarning", "READ_SUFFIXES"]
 
-READ_SUFFIXES = (".bvh", ".c3d", ".asf", ".amc")
+READ_SUFFIXES = (".bvh", ".c3d", ".fbx", ".asf", ".amc")
 
 
-def read(path, *, amc=None, asf=None, length_unit=None, allow_truncated: bool = False):
+def read(path, *, amc=None, asf=None, length_unit=None, allow_truncated: bool = False, take=None):
     """Read a motion file into a :class:`~keyposes.motion.Motion`.
 
     Parameters
     ----------
     path : str or path-like
-        ``.bvh``, ``.c3d``, ``.asf`` (give the motion as ``amc=``) or ``.amc`` (the
+        ``.bvh``, ``.c3d``, ``.fbx``, ``.asf`` (give the motion as ``amc=``) or ``.amc`` (the
         skeleton is looked for beside it: ``01_01.amc`` -> ``01.asf``, the CMU naming,
         then ``01_01.asf``, then the only ``.asf`` in the folder). Suffixes are matched
         case-insensitively.
@@ -40,6 +41,9 @@ def read(path, *, amc=None, asf=None, length_unit=None, allow_truncated: bool = 
     allow_truncated : bool, default False
         BVH only: read a file with fewer motion lines than declared, with a
         :class:`TruncatedMotionWarning`.
+    take : str, optional
+        FBX only: the take (animation stack) to read, by name; default: the longest take
+        that animates the skeleton. Ignored for other files.
 
     Returns
     -------
@@ -63,6 +67,10 @@ def read(path, *, amc=None, asf=None, length_unit=None, allow_truncated: bool = 
         return read_bvh(path, length_unit=length_unit, allow_truncated=allow_truncated)
     if suffix == ".c3d":
         return read_c3d(path, length_unit=length_unit, allow_truncated=allow_truncated)
+    if suffix == ".fbx":
+        from keyposes.io.fbx import read_fbx  # imported when needed: its engine is an optional extra
+
+        return read_fbx(path, take=take, length_unit=length_unit)
     if suffix == ".asf":
         if amc is None:
             raise FormatError(
@@ -96,7 +104,7 @@ def read_all(paths, *, asf=None, **options) -> list:
         The skeleton of the ``.amc`` files (default: an ``.asf`` in ``paths``, else the one
         beside each ``.amc``).
     **options
-        ``length_unit``, ``allow_truncated``: as :func:`read`.
+        ``length_unit``, ``allow_truncated``, ``take``: as :func:`read`.
 
     Returns
     -------

@@ -47,7 +47,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "data"
-FORMATS = ("bvh", "asfamc", "c3d")
+FORMATS = ("bvh", "asfamc", "c3d", "fbx")
 KEEP_FRAMES = 12  # motion lines (BVH) or frames (AMC) kept from each seed
 
 TINY_BVH = """HIERARCHY
@@ -178,7 +178,19 @@ def seeds(fmt: str) -> list[dict[str, bytes]]:
                     out.append({".asf": asf.read_bytes(), ".amc": _cut_amc(amc.read_text(errors="replace")).encode()})
     elif fmt == "c3d" and SHARED.is_dir():
         out = [{".c3d": p.read_bytes()} for p in sorted(SHARED.rglob("*.c3d"))]
+    elif fmt == "fbx":
+        out = fbx_seeds()
     return out
+
+
+FBX_SEED_BYTES = 400_000  # the test files below this size: binary 5.0 and 7.4, ASCII 6.1, 7.5 and 7.7
+
+
+def fbx_seeds() -> list[dict[str, bytes]]:
+    """The repository's FBX test files (``tests/data/fbx``) small enough to mutate quickly."""
+    folder = REPO / "tests" / "data" / "fbx"
+    files = sorted(p for p in folder.glob("*.fbx") if p.stat().st_size <= FBX_SEED_BYTES) if folder.is_dir() else []
+    return [{".fbx": p.read_bytes()} for p in files]
 
 
 def _mutate_text(data: bytes, rng: random.Random) -> bytes:
@@ -246,7 +258,8 @@ def make_case(fmt: str, index: int, seed: int, pool: list[dict[str, bytes]]) -> 
     case = dict(rng.choice(pool))
     for _ in range(rng.choice([1, 1, 1, 2, 2, 3, 4])):
         key = rng.choice(sorted(case))
-        mutate = _mutate_bytes if key == ".c3d" else _mutate_text
+        binary = key == ".c3d" or (key == ".fbx" and case[key].startswith(b"Kaydara FBX Binary"))
+        mutate = _mutate_bytes if binary else _mutate_text
         case[key] = mutate(case[key], rng)
     return case
 
@@ -295,8 +308,10 @@ def worker() -> int:
             problem = _check(motion)
             result = {"outcome": "clean"} if problem is None else {"outcome": "other", "type": "invalid Motion",
                                                                      "message": problem}
-        except FormatError:
+        except FormatError as exc:
             result = {"outcome": "format_error"}
+            if "compiled FBX reader" in str(exc):  # a crash of ufbx, caught in its child process
+                result["engine_crash"] = True
         except MemoryError:
             result = {"outcome": "memory"}
         except BaseException as exc:  # noqa: BLE001 (this is what the fuzzer looks for)
@@ -397,6 +412,8 @@ class _Campaign:
     def _record(self, index: int, result: dict) -> None:
         outcome = result["outcome"]
         self.counts[outcome] += 1
+        if result.get("engine_crash"):
+            self.counts["engine_crash"] += 1
         if outcome == "other":
             self.counts["other:" + result["type"]] += 1
             self.samples.setdefault(f"{result['type']}: {result['message'][:80]}", {"case": index, **result})
@@ -455,6 +472,7 @@ class _Campaign:
         return {
             "cases": cases, "seeds": len(self.pool), "seconds": round(time.monotonic() - t0, 1),
             **{k: c.get(k, 0) for k in ("clean", "format_error", "other", "signal", "timeout", "memory")},
+            "engine_crash": c.get("engine_crash", 0),
             "other_by_type": {k[6:]: v for k, v in sorted(c.items()) if k.startswith("other:")},
             "samples": list(self.samples.values())[:20],
         }
@@ -474,6 +492,10 @@ def table(summary: dict, args) -> str:
             continue
         lines.append(f"{fmt:8s} {s['seeds']:5d} {s['cases']:7d} {s['clean']:7d} {s['format_error']:9d} "
                      f"{s['other']:6d} {s['signal']:6d} {s['timeout']:7d} {s['memory']:6d} {s['seconds']:8.1f}")
+    for fmt, s in summary.items():
+        if s.get("engine_crash"):
+            lines.append(f"  {fmt}: {s['engine_crash']} of the FormatErrors were crashes of the compiled reader "
+                         "in its child process")
     for fmt, s in summary.items():
         for sample in s.get("samples", []):
             lines.append(f"  {fmt} case {sample['case']}: {sample['outcome']} {sample.get('type', '')} "

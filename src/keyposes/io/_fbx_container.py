@@ -253,9 +253,12 @@ def _parse_ascii(data: bytes) -> FBXNode:
             if current is not None and not in_array and not _continues(data, pos):
                 current = None
             continue
+        if in_array and kind not in ("number", "comma", "close") and not (kind == "key" and text[:1] == b"a"
+                                                                         and text[1:].strip() == b":"):
+            raise ContainerError(f"{text[:20].decode('latin-1', 'replace')!r} inside a number array", line=line)
         if kind == "key":
             name = text[:-1].strip().decode("latin-1")
-            if in_array and name == "a":
+            if in_array:
                 continue  # the values of an array: `*N { a: 1,2,3 }`
             if current is not None and current.props and not in_array:
                 current = None
@@ -301,6 +304,8 @@ def _parse_ascii(data: bytes) -> FBXNode:
         if kind == "string":
             value: object = text[1:-1]
         elif kind == "number":
+            if len(text) > 40:
+                raise ContainerError(f"a number of {len(text)} characters", line=line)
             value = int(text) if _INT.match(text) else float(text)
             if isinstance(value, float) and not np.isfinite(value):
                 raise ContainerError(f"number {text[:20].decode()!r} is not finite", line=line)

@@ -53,6 +53,8 @@ def bones_needed(parents: np.ndarray, bone: np.ndarray) -> np.ndarray:
 def _sample(times: np.ndarray, values: np.ndarray, at: np.ndarray, rotation: bool) -> np.ndarray:
     """Keys ``(times, values)`` evaluated at ``at``: linear between keys (slerp for rotations,
     as ufbx evaluates its baked keys), held before the first and after the last."""
+    if rotation:
+        values = values[:, [3, 0, 1, 2]]  # ufbx's (x, y, z, w) -> keyposes' (w, x, y, z)
     if len(times) == 1:
         return np.broadcast_to(values[0], (len(at), values.shape[1])).copy()
     hi = np.clip(np.searchsorted(times, at, side="right"), 1, len(times) - 1)
@@ -61,10 +63,7 @@ def _sample(times: np.ndarray, values: np.ndarray, at: np.ndarray, rotation: boo
     w = np.clip(np.where(span > 0, (at - times[lo]) / np.where(span > 0, span, 1.0), 1.0), 0.0, 1.0)
     if not rotation:
         return values[lo] + (values[hi] - values[lo]) * w[:, None]
-    # (x, y, z, w) -> keyposes' (w, x, y, z)
-    q0 = values[lo][:, [3, 0, 1, 2]]
-    q1 = values[hi][:, [3, 0, 1, 2]]
-    return slerp(q0, q1, w)
+    return slerp(values[lo], values[hi], w)
 
 
 def sample_local(scene: dict, times: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -46,7 +46,10 @@ def engine_available() -> bool:
     """Whether the compiled reader (``pufbx``) is importable in this environment."""
     import importlib.util
 
-    return importlib.util.find_spec("pufbx") is not None
+    try:
+        return importlib.util.find_spec("pufbx") is not None
+    except (ImportError, ValueError):  # a broken or blocked installation
+        return False
 
 
 # --- child side ------------------------------------------------------------------------------

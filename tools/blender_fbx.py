@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["import_fbx", "armatures", "world_positions_yup_cm"]
+__all__ = ["import_fbx", "export_bvh_as_fbx", "armatures", "world_positions_yup_cm"]
 
 
 def _tolerate_light_bug() -> None:
@@ -57,6 +57,23 @@ def import_fbx(path):
     if "FINISHED" not in result:
         raise RuntimeError(f"Blender did not import {path}: {result}")
     return bpy.context.scene
+
+
+def export_bvh_as_fbx(bvh, out, *, scale: float, axis_up: str = "Y"):
+    """Blender's FBX of a BVH clip: imported at its own rate and ``scale`` metres per BVH unit,
+    exported armature-only, baked on every frame (no simplification), ``axis_up`` ``"Y"``
+    (FBX's usual axes) or ``"Z"`` (forward +Y). Returns ``out``."""
+    import bpy
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_anim.bvh(filepath=str(bvh), global_scale=scale, update_scene_fps=True,
+                            update_scene_duration=True, rotate_mode="NATIVE")
+    forward = "-Z" if axis_up == "Y" else "Y"
+    result = bpy.ops.export_scene.fbx(filepath=str(out), object_types={"ARMATURE"}, bake_anim=True,
+                                      bake_anim_simplify_factor=0.0, axis_up=axis_up, axis_forward=forward)
+    if "FINISHED" not in result:
+        raise RuntimeError(f"Blender did not export {out}: {result}")
+    return out
 
 
 def armatures(scene) -> list:

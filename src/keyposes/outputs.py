@@ -114,7 +114,20 @@ def info_line(s: Mapping[str, Any]) -> str:
         f"{s['path']}: {s['format']}, {s['n_frames']} frames{frames} at {s['fps']:.6g} fps "
         f"({s['duration_s']:.2f} s), {what}; unit {s['length_unit']} "
         f"({s['cm_per_unit']:.4g} cm{_unit_evidence(s['meta'].get('length_unit_detection'))}); reference pose: {ref}"
+        + _fbx_facts(s["meta"])
     )
+
+
+def _fbx_facts(meta: Mapping[str, Any]) -> str:
+    """The take read and every take of an FBX file, its version, writer and axes, for :func:`info_line`."""
+    takes = meta.get("takes") if meta else None
+    if not takes or "fbx_version" not in meta:
+        return ""
+    listed = ", ".join(f"{t['name']!r} ({t['frames']} frame{'s' if t['frames'] != 1 else ''})" for t in takes)
+    version = meta["fbx_version"]
+    creator = f" by {meta['creator']}" if meta.get("creator") else ""
+    return (f"; take {meta['take']!r} (takes: {listed}); FBX {version // 1000}.{version % 1000 // 100}"
+            f"{' binary' if meta.get('binary') else ' ASCII'}{creator}, {meta['axes']}")
 
 
 def _unit_evidence(d: Mapping[str, Any] | None) -> str:

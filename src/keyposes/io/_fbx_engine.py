@@ -26,6 +26,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -162,12 +163,14 @@ def serve() -> int:
             return 0
         (size,) = _LEN.unpack(head)
         job = pickle.loads(requests.read(size))
+        start = time.process_time()
         try:
             reply: dict[str, Any] = {"ok": extract(job["path"], job.get("take"), job["rate"])}
         except MemoryError:
             reply = {"error": "out of memory"}
         except Exception as exc:  # noqa: BLE001 (every failure of the engine is an answer, not a crash)
             reply = {"error": f"{type(exc).__name__}: {exc}".strip()}
+        reply["cpu_s"] = time.process_time() - start
         data = pickle.dumps(reply, protocol=pickle.HIGHEST_PROTOCOL)
         answer.write(_LEN.pack(len(data)) + data)
         answer.flush()
@@ -182,6 +185,8 @@ class EngineProcess:
     def __init__(self) -> None:
         self._proc: subprocess.Popen | None = None
         self._lock = threading.Lock()
+        #: CPU seconds the child spent on the last request (loading, evaluating, baking)
+        self.last_cpu_s = 0.0
 
     def _start(self) -> subprocess.Popen:
         import keyposes
@@ -214,6 +219,7 @@ class EngineProcess:
                 self._proc = None
                 raise EngineCrash(_death(code))
             reply = pickle.loads(body)
+            self.last_cpu_s = float(reply.get("cpu_s", 0.0))
         if "error" in reply:
             raise RuntimeError(reply["error"])
         return reply["ok"]

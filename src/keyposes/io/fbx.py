@@ -127,11 +127,12 @@ def _properties(node: container.FBXNode | None) -> dict[str, list]:
 def _settings(version: int | None, root: container.FBXNode) -> FBXSettings:
     header = root.find("FBXHeaderExtension")
     binary = version is not None
-    if version is None:
-        v = header.find("FBXVersion") if header is not None else None
-        if v is None or not v.props or not isinstance(v.props[0], int):
-            raise ValueError("the ASCII file states no FBXVersion in its FBXHeaderExtension")
+    # the header extension's FBXVersion (FBX 5.0 binary files say 3000 in the binary header)
+    v = header.find("FBXVersion") if header is not None else None
+    if v is not None and v.props and isinstance(v.props[0], int) and not isinstance(v.props[0], bool):
         version = int(v.props[0])
+    elif version is None:
+        raise ValueError("the ASCII file states no FBXVersion in its FBXHeaderExtension")
     creator_node = (header.find("Creator") if header is not None else None) or root.find("Creator")
     creator = _text(creator_node.props[0]) if creator_node is not None and creator_node.props else ""
     gs = root.find("GlobalSettings")
@@ -294,7 +295,8 @@ def read_fbx(path, *, take: str | None = None, length_unit=None) -> Motion:
         each bone's rotation order, position channels on roots and on bones that move;
         ``n_frames`` = samples of the take at the file's rate, start and end included;
         positions in file units (``cm_per_unit`` from ``UnitScaleFactor``), Y up. ``meta``:
-        ``fbx_version``, ``creator``, ``take``, ``takes``, ``take_start_s``, ``fps_source``,
+        ``fbx_version``, ``creator``, ``take``, ``takes`` (each take's ``name``, ``start_s``,
+        ``end_s``, ``frames``), ``take_start_s``, ``fps_source``,
         ``axes`` (the file's, e.g. ``"up +Z, front -Y"``), ``unit_scale_factor``,
         ``max_scale_spread``.
 
@@ -367,7 +369,8 @@ def read_fbx(path, *, take: str | None = None, length_unit=None) -> Motion:
     up, up_sign, front, front_sign = settings.axes[:4]
     meta = {
         "fbx_version": settings.version, "binary": settings.binary, "creator": settings.creator,
-        "take": name, "takes": [t[0] for t in takes], "take_start_s": begin,
+        "take": name, "take_start_s": begin,
+        "takes": [{"name": n, "start_s": b, "end_s": e, "frames": _take_frames(b, e, fps)} for n, b, e in takes],
         "fps_source": settings.fps_source, "unit_scale_factor": settings.unit_scale,
         "axes": (f"up {'+' if up_sign >= 0 else '-'}{'XYZ'[up]}, front {'+' if front_sign >= 0 else '-'}"
                  f"{'XYZ'[front]}" + ("" if settings.axes_stated else " (not stated; assumed)")),

@@ -127,7 +127,7 @@ class Motion:
     source : str or None
         Path the clip was read from.
     format : str
-        ``"bvh"``, ``"asfamc"`` or ``"c3d"``.
+        ``"bvh"``, ``"asfamc"``, ``"c3d"`` or ``"fbx"``.
     length_unit : str
         Name of the length unit of position values and offsets (``"cmu"`` = 1/0.45 inch,
         ``"cm"``, ``"m"``, ``"mm"``, ``"in"``, or ``"unknown"``).

@@ -49,7 +49,7 @@ BLENDER_READS = [
     DATA / "assimp_animation_with_skeleton.fbx",
     DATA / "assimp_huesitos.fbx",
     DATA / "blender_02_01_keys_optimal.fbx",
-    *sorted((SHARED_DATA / "fbx" / "made").glob("*.fbx")),
+    *(p for p in sorted((SHARED_DATA / "fbx" / "made").glob("*.fbx")) if p.name != "blender_02_01_keys_optimal.fbx"),
     *(sorted(EXTERNAL.glob("*.fbx")) if EXTERNAL and EXTERNAL.is_dir() else []),
 ]
 BLENDER_CANNOT = ["ufbx_max_transformed_skin_7500_ascii.fbx", "ufbx_max_transformed_skin_6100_ascii.fbx",

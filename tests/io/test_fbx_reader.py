@@ -253,3 +253,15 @@ def test_fbx_is_a_read_suffix():
 
     assert ".fbx" in READ_SUFFIXES
 
+
+
+@needs_engine
+def test_fuzz_short_run_finds_only_clean_reads_and_format_errors():
+    """A fixed-seed run of the reader fuzz harness on the FBX seeds (the long run: docs/reliability.md)."""
+    sys.path.insert(0, str(REPO / "tools"))
+    import fuzz_readers
+
+    summary = fuzz_readers.run(["fbx"], cases=200, seed=11, jobs=2, timeout=60, memory_mb=2048)["fbx"]
+    assert summary["seeds"] >= 5
+    assert summary["clean"] + summary["format_error"] == 200, summary["samples"]
+    assert summary["clean"] > 0

@@ -58,9 +58,11 @@ def _curve_node(nid: int, name: str, xyz) -> str:
             f'\t\tProperties70:  {{\n{props}\n\t\t}}\n\t}}\n')
 
 
-def write_scene(path, *, order: int, axes=(1, 1, 2, 1, 0, 1), unit: float = 1.0) -> None:
-    """The three-bone scene: Hips' X rotation 0 -> 90 degrees linearly over 1 s (30 fps),
-    Spine's Y translation 10, then 20 from 0.5 s (a constant key)."""
+def write_scene(path, *, order: int, axes=(1, 1, 2, 1, 0, 1), unit: float = 1.0, seconds: int = 1,
+                y_turn: float = 0.0) -> None:
+    """The three-bone scene at 30 fps: Hips' X rotation 0 -> 90 degrees linearly over ``seconds``
+    (and its Y rotation 10 -> 10 + ``y_turn``), Spine's Y translation 10, then 20 from 0.5 s (a
+    constant key)."""
     hips = dict(HIPS, RotationOrder=("enum", (order,)))
     up, up_sign, front, front_sign, coord, coord_sign = axes
     settings = "\n".join(f'\t\tP: "{k}", "int", "Integer", "",{v}' for k, v in (
@@ -73,14 +75,16 @@ def write_scene(path, *, order: int, axes=(1, 1, 2, 1, 0, 1), unit: float = 1.0)
         '\t\tP: "TimeMode", "enum", "", "",6\n\t}\n}\n'
         'Objects:  {\n' + _model(100, "Hips", hips) + _model(101, "Spine", SPINE) + _model(102, "Hand", HAND)
         + f'\tAnimationStack: 300, "AnimStack::Take 001", "" {{\n\t\tProperties70:  {{\n'
-        f'\t\t\tP: "LocalStart", "KTime", "Time", "",0\n\t\t\tP: "LocalStop", "KTime", "Time", "",{SEC}\n\t\t}}\n\t}}\n'
+        f'\t\t\tP: "LocalStart", "KTime", "Time", "",0\n\t\t\tP: "LocalStop", "KTime", "Time", "",{seconds * SEC}\n'
+        '\t\t}\n\t}\n'
         '\tAnimationLayer: 301, "AnimLayer::BaseLayer", "" {\n\t}\n'
-        + _curve_node(302, "R", (0, 10, 20)) + _curve(303, [0, 1], [0, 90], LINEAR)
+        + _curve_node(302, "R", (0, 10, 20)) + _curve(303, [0, seconds], [0, 90], LINEAR)
+        + _curve(306, [0, seconds], [10, 10 + y_turn], LINEAR)
         + _curve_node(304, "T", (0, 10, 0)) + _curve(305, [0, 0.5], [10, 20], CONSTANT)
         + '}\nConnections:  {\n'
         + "".join(f'\tC: "OO",{a},{b}\n' for a, b in ((100, 0), (101, 100), (102, 101), (1100, 100), (1101, 101),
                                                     (1102, 102), (301, 300), (302, 301), (304, 301)))
-        + '\tC: "OP",302,100, "Lcl Rotation"\n\tC: "OP",303,302, "d|X"\n'
+        + '\tC: "OP",302,100, "Lcl Rotation"\n\tC: "OP",303,302, "d|X"\n\tC: "OP",306,302, "d|Y"\n'
         + '\tC: "OP",304,101, "Lcl Translation"\n\tC: "OP",305,304, "d|Y"\n}\n'
     )
     path.write_text(text)
@@ -109,12 +113,14 @@ def _local(props: dict, **animated) -> np.ndarray:
             @ _t(g("ScalingOffset")) @ _t(sp) @ np.diag([*g("Lcl Scaling", (1, 1, 1)), 1.0]) @ _t(-sp))
 
 
-def expected_positions(order: int) -> np.ndarray:
-    """World positions (file axes and units) of Hips, Spine, Hand on the 31 frames, (31, 3, 3)."""
+def expected_positions(order: int, seconds: int = 1, y_turn: float = 0.0) -> np.ndarray:
+    """World positions (file axes and units) of Hips, Spine, Hand on the frames, (n, 3, 3)."""
     hips = dict(HIPS, RotationOrder=("enum", (order,)))
-    out = np.empty((31, 3, 3))
-    for k in range(31):
-        wh = _local(hips, **{"Lcl Rotation": (90.0 * k / 30, 10, 20)})
+    n = 30 * seconds + 1
+    out = np.empty((n, 3, 3))
+    for k in range(n):
+        w = k / (n - 1)
+        wh = _local(hips, **{"Lcl Rotation": (90.0 * w, 10 + y_turn * w, 20)})
         ws = wh @ _local(SPINE, **{"Lcl Translation": (0, 10 if k < 15 else 20, 0)})
         wa = ws @ _local(HAND)
         out[k] = [wh[:3, 3], ws[:3, 3], wa[:3, 3]]
@@ -132,6 +138,18 @@ def test_every_part_of_the_chain_and_each_rotation_order(tmp_path, order):
     np.testing.assert_allclose(joint_positions(m), expected_positions(order), atol=1e-6)
     # the stepped key is held, then jumps: Spine gets position channels
     assert "Yposition" in m.skeleton.channels[1]
+
+
+def test_long_intervals_between_keys_follow_each_euler_channel(tmp_path):
+    """Two Euler channels turning together over 120 frames between two keys: FBX interpolates
+    each channel. ufbx's default bake samples an interval at most 32 times and blends
+    quaternions between the samples (0.005 cm off here; 0.05 to 0.36 cm on sparse exports of
+    real clips); the reader lifts that limit."""
+    path = tmp_path / "long.fbx"
+    write_scene(path, order=0, seconds=4, y_turn=120.0)
+    m = read(path)
+    assert m.n_frames == 121
+    np.testing.assert_allclose(joint_positions(m), expected_positions(0, seconds=4, y_turn=120.0), atol=1e-6)
 
 
 def test_axes_and_unit_are_converted(tmp_path):

@@ -37,6 +37,12 @@ from keyposes.io._fbx_pose import bones_needed
 __all__ = ["EngineProcess", "EngineCrash", "engine_available", "extract"]
 
 _LEN = struct.Struct("<Q")
+# ufbx's bake, by default, samples a key interval at most 32 times (max_keyframe_segments) and
+# takes intervals shorter than 1/19.5 s for an exporter's bake, blending their rotations as
+# quaternions (minimum_sample_rate). Between sparse linear Euler keys both differ from what FBX
+# plays (each Euler channel interpolated): 0.05 to 0.36 cm on keyposes' own sparse FBX exports
+# (measured by the FBX export's read-back test). Lifted: every frame of every interval is sampled.
+_NO_LIMIT = 1_000_000_000
 
 
 class EngineCrash(RuntimeError):
@@ -134,7 +140,8 @@ def extract(path: str, take: str | None, rate: float) -> dict:
         candidates = sorted(range(len(takes)), key=lambda i: -(takes[i][2] - takes[i][1]))
     relevant = bones_needed(out["parents"], out["bone"])
     for i in candidates:
-        baked = pufbx.bake_anim(scene, stacks[i].anim, resample_rate=float(rate))
+        baked = pufbx.bake_anim(scene, stacks[i].anim, resample_rate=float(rate),
+                                max_keyframe_segments=_NO_LIMIT, minimum_sample_rate=_NO_LIMIT)
         keys = {}
         for bn in baked.modified_nodes:
             k = index.get(int(bn.typed_id))

@@ -137,17 +137,28 @@ def axis_matrix(up: int, up_sign: int, front: int, front_sign: int, coord: int, 
 
 
 def _polar(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rotation part of (..., 3, 3) matrices (closest rotation) and each one's scale spread.
+    """Rotation part of (..., 3, 3) matrices (the closest rotation) and each one's scale spread
+    (the largest ratio of its singular values; 1 for uniform scale).
 
-    The spread is the largest ratio of the singular values (1 for uniform scale)."""
-    u, sv, vt = np.linalg.svd(m)
-    r = u @ vt
-    flip = np.linalg.det(r) < 0  # a mirrored node: keep a proper rotation, the sign goes to scale
-    if np.any(flip):
-        u = u.copy()
-        u[flip, :, 2] *= -1
-        r = u @ vt
-    spread = sv[..., 0] / np.maximum(sv[..., 2], 1e-300)
+    A rotation times a scale along its own axes (every FBX node without shear) has orthogonal
+    columns: normalising them gives the rotation, and the column norms are the singular values.
+    The SVD is taken only for matrices where that fails (shear from a non-uniformly scaled parent)."""
+    norms = np.linalg.norm(m, axis=-2)  # (..., 3) column lengths
+    r = m / np.where(norms > 0, norms, 1.0)[..., None, :]
+    gram = np.swapaxes(r, -1, -2) @ r
+    spread = norms.max(-1) / np.maximum(norms.min(-1), 1e-300)
+    bad = (np.abs(gram - np.eye(3)).max(axis=(-1, -2)) > 1e-9) | (np.linalg.det(r) < 0)
+    if np.any(bad):
+        u, sv, vt = np.linalg.svd(m[bad])
+        rb = u @ vt
+        flip = np.linalg.det(rb) < 0  # a mirrored node: keep a proper rotation, the sign goes to scale
+        if np.any(flip):
+            u[flip, :, 2] *= -1
+            rb = u @ vt
+        r = r.copy()
+        r[bad] = rb
+        spread = spread.copy()
+        spread[bad] = sv[..., 0] / np.maximum(sv[..., 2], 1e-300)
     return r, spread
 
 

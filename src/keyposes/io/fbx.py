@@ -179,7 +179,7 @@ def _settings(version: int | None, root: container.FBXNode) -> FBXSettings:
                        unit_scale=unit, axes=axes, axes_stated=stated)  # type: ignore[arg-type]
 
 
-def _container(path: Path) -> tuple[int | None, container.FBXNode]:
+def _container(path: Path, arrays: bool = False) -> tuple[int | None, container.FBXNode]:
     try:
         data = path.read_bytes()
     except OSError as exc:
@@ -187,7 +187,7 @@ def _container(path: Path) -> tuple[int | None, container.FBXNode]:
     if not data:
         raise FormatError("empty file", path=str(path))
     try:
-        return container.parse(data)
+        return container.parse(data, arrays=arrays)
     except container.ContainerError as exc:
         where = f" at byte {exc.offset}" if exc.offset is not None else ""
         raise FormatError(f"not a readable FBX file{where}: {exc.message}", path=str(path), line=exc.line) from None
@@ -404,7 +404,7 @@ def fbx_key_times(path) -> dict[str, dict[str, np.ndarray]]:
     """
     path = Path(os.fspath(path))
     require_regular_file(path, "FBX file")
-    _, root = _container(path)
+    _, root = _container(path, arrays=True)
     objects = root.find("Objects")
     connections = root.find("Connections")
     if objects is None or connections is None:

@@ -38,7 +38,8 @@ def main(argv=None) -> int:
 
     lines = ["# keyposes FBX reader against Blender's import (bpy), against the source BVH, and 6.1 vs 7.5",
              "", "| file | joints x frames | frames keyed on every joint | max vs Blender, all frames (cm) "
-             "| max at the keys (cm) | max vs Blender's blend of keyposes' key poses (cm) |", "|---|---|---|---|---|---|"]
+             "| max at the keys (cm) | max vs Blender's blend of keyposes' key poses (cm) |",
+             "|---|---|---|---|---|---|"]
     for path in ref_test.BLENDER_READS:
         if not path.is_file():
             continue
@@ -67,7 +68,8 @@ def main(argv=None) -> int:
                 m = read(out)
                 idx = [m.skeleton.names.index(n) for n in bvh.skeleton.names]
                 got = (joint_positions(m) * m.cm_per_unit)[:, idx]
-                lines.append(f"| {clip.name} | {up} | {m.n_frames} | {np.linalg.norm(got - want, axis=-1).max():.2g} |")
+                worst = np.linalg.norm(got - want, axis=-1).max()
+                lines.append(f"| {clip.name} | {up} | {m.n_frames} | {worst:.2g} |")
     data = REPO / "tests" / "data" / "fbx"
     a = read(data / "ufbx_max_transformed_skin_6100_ascii.fbx")
     b = read(data / "ufbx_max_transformed_skin_7500_ascii.fbx")

@@ -24,7 +24,7 @@ from keyposes.selection.curves import KINDS
 from keyposes.settings import REBUILDS, Settings, check_frames, frame_range
 from keyposes.units import UNITS
 
-FILE_HELP = ("a BVH file, an .amc file (with its .asf beside it) or a C3D file; a folder stands for every such "
+FILE_HELP = ("a BVH file, an .amc file (with its .asf beside it), a C3D or an FBX file; a folder stands for every such "
              "file under it (keyposes' own .rebuilt.bvh outputs left out)")
 EMBEDDING_OPTIONS = (
     "perplexity", "learning_rate", "early_exaggeration", "early_exaggeration_iter", "max_iter", "n_jobs",
@@ -52,11 +52,14 @@ def check_list(text: str, choices: Sequence[str], option: str) -> list[str]:
 
 def reading(args: argparse.Namespace) -> dict[str, Any]:
     """The reading options of :func:`keyposes.io.read`, from the command line."""
-    return {
+    options = {
         "asf": getattr(args, "asf", None),
         "length_unit": getattr(args, "length_unit", None),
         "allow_truncated": getattr(args, "allow_truncated", False),
     }
+    if getattr(args, "take", None) is not None:  # FBX only; absent otherwise (batch manifests stay as they were)
+        options["take"] = args.take
+    return options
 
 
 def expand_inputs(paths: Sequence[str | Path]) -> list[Path]:
@@ -219,6 +222,9 @@ def add_reading(p: argparse.ArgumentParser) -> None:
     p.add_argument("--allow-truncated", action="store_true",
                    help="read the motion lines a BVH file has when it has fewer than its Frames: line "
                         "declares, with a warning (default: an error)")
+    p.add_argument("--take", default=None, metavar="NAME",
+                   help="FBX: the take (animation stack) to read, by name; keyposes info lists them (default: the "
+                        "longest take that animates the skeleton)")
     p.add_argument("--frames", default=None, metavar="A:B",
                    help="work on file frames A to B only (inclusive, in the file numbering keyposes prints; "
                         "A: or :B leave one end open); keys and frames stay in the file's numbering "

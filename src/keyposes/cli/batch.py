@@ -30,14 +30,15 @@ _SETTING_DESTS = (
     "method", "embedding", "kinds", "min_gap", "features", "rebuild", "random_state", "keep_reference_frame",
     "keys", "rate", "max_error", "error_measure", "standardize", *o.EMBEDDING_OPTIONS,
 )
-_READING_DESTS = ("length_unit", "asf", "allow_truncated")
+_READING_DESTS = ("length_unit", "asf", "allow_truncated", "take")
 _BUDGET = {"keys": "n_keys", "rate": "key_rate", "max_error": "max_error"}
 _DEFAULTS: dict[str, Any] = {}
 
 
 def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("batch", help="every clip in folders or lists of files, on local processes or a Dask cluster")
-    p.add_argument("paths", nargs="+", metavar="PATH", help="files, or folders searched for .bvh, .c3d and .amc files")
+    p.add_argument("paths", nargs="+", metavar="PATH",
+                   help="files, or folders searched for .bvh, .c3d, .fbx and .amc files")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="the run's folder: manifest.json, one .keys.json per clip (mirroring the input folders), "
                         "records.jsonl, summary.json and summary.csv")
@@ -129,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         raise SettingsError(f"--jobs must be at least 1, got {args.jobs}")
     inputs = find_inputs(args.paths)
     if not inputs.files and not args.resume:
-        raise SettingsError("no motion files (.bvh, .c3d, .amc) found in " + ", ".join(args.paths))
+        raise SettingsError("no motion files (.bvh, .c3d, .fbx, .amc) found in " + ", ".join(args.paths))
     if settings.budget.n_keys is not None and not args.quiet:
         # a fixed count may not fit every clip; say so once, before the run
         o.say("note: --keys is one count for every clip; --rate scales with each clip's length")

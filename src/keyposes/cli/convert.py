@@ -12,7 +12,7 @@ from keyposes.io import write
 
 def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("convert", help="BVH to BVH, or ASF + AMC to BVH")
-    p.add_argument("inputs", nargs="+", metavar="INPUT", help="a BVH file, or an .asf and an .amc file")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="a BVH file, an .asf and an .amc file, or an FBX file")
     p.add_argument("-o", "--output", required=True, help="the BVH file to write (never one of the inputs)")
     o.add_reading(p)
     p.set_defaults(func=run)

@@ -61,3 +61,11 @@ def test_extract_export_and_convert(path, tmp_path):
     a, b = read(path), read(bvh)
     d = np.linalg.norm(joint_positions(a) - joint_positions(b), axis=-1)
     assert d.max() < 1e-6
+
+
+def test_batch_reads_an_fbx_folder(tmp_path):
+    out = keyposes("batch", DATA, "--out", tmp_path / "run", "--method", "uniform", "--keys", "5", "--jobs", "2")
+    assert out.returncode == 0, out.stderr
+    assert f"complete: {len(FILES)} of {len(FILES)} clips done" in out.stderr + out.stdout
+    records = [json.loads(line) for line in (tmp_path / "run" / "records.jsonl").read_text().splitlines()]
+    assert sorted(r["source"].rsplit("/", 1)[-1] for r in records if r.get("status") == "ok") == [f.name for f in FILES]

@@ -196,9 +196,7 @@ class EngineProcess:
         self.last_cpu_s = 0.0
 
     def _start(self) -> subprocess.Popen:
-        import keyposes
-
-        src = str(Path(keyposes.__file__).resolve().parents[1])
+        src = str(Path(__file__).resolve().parents[2])  # the folder holding the keyposes package
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [src, os.environ.get("PYTHONPATH")])),
                    OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", PYTHONWARNINGS="ignore")
         return subprocess.Popen(

@@ -5,7 +5,11 @@ only where ``bpy`` is installed (the Blender venv of ``.ci/run``).
 
 Blender facts these helpers account for (Blender 5.0.1, FBX add-on 5.14.0, measured):
 
-* Its importer reads binary FBX 7.1 and newer only (no ASCII, no FBX 6 or 5).
+* Its importer reads binary FBX 7.1 and newer only (no ASCII, no FBX 6 or 5), and plays every
+  key linearly: it reads key times and values, not FBX's interpolation modes or tangents
+  (``import_fbx.py``: "linear interpolation is assumed"), so cubic and constant (stepped) keys
+  between frames are not what FBX plays. (The Maya stepped-key file, re-encoded as binary for
+  it, came out 1.26 cm from FBX's playback.)
 * It places a key at ``time * scene.render.fps + anim_offset`` with the scene's *rounded*
   rate (``round(120.00048)`` = 120): a sample at ``t`` seconds is Blender frame
   ``t * scene.render.fps`` with ``anim_offset=0``.
@@ -107,3 +111,4 @@ def world_positions_yup_cm(scene, names, times) -> np.ndarray:
             h = arm.matrix_world @ b.head
             out[i, k] = (h[0] * 100.0, h[2] * 100.0, -h[1] * 100.0)
     return out
+

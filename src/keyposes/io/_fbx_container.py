@@ -9,7 +9,7 @@ compiled reader sees them.
 Binary FBX (7.x, and 6.x/5.x binary): a 27-byte header (``Kaydara FBX Binary  \\0``,
 ``0x1a 0x00``, a uint32 version), then node records: end offset, property count, property
 bytes (uint32 each before version 7500, uint64 from 7500), a name of up to 255 bytes, the
-properties (``Y C I F D L`` scalars, ``f d l i b`` arrays, raw-or-zlib, ``S R`` byte
+properties (``Y C B Z I F D L`` scalars, ``f d l i b c`` arrays, raw-or-zlib, ``S R`` byte
 strings), then child records closed by an all-zero record. ASCII FBX: ``Name: value, value
 { children }`` with ``;`` comments and ``*N { a: ... }`` arrays (7.x).
 
@@ -33,8 +33,9 @@ __all__ = ["FBXNode", "ContainerError", "parse", "is_binary", "MAGIC"]
 
 MAGIC = b"Kaydara FBX Binary  \x00"
 MAX_DEPTH = 256
-_ARRAY_TYPES = {"f": "<f4", "d": "<f8", "l": "<i8", "i": "<i4", "b": "u1"}
-_SCALARS = {"Y": "<h", "C": "?", "I": "<i", "F": "<f", "D": "<d", "L": "<q"}
+_ARRAY_TYPES = {"f": "<f4", "d": "<f8", "l": "<i8", "i": "<i4", "b": "u1", "c": "u1"}
+# "C" is the FBX SDK's boolean (a byte); Blender's writer also uses "B" (bool) and "Z" (int8)
+_SCALARS = {"Y": "<h", "C": "B", "B": "B", "Z": "<b", "I": "<i", "F": "<f", "D": "<d", "L": "<q"}
 
 
 class ContainerError(ValueError):

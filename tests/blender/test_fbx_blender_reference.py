@@ -113,8 +113,9 @@ def test_positions_equal_blenders_import_on_every_frame(path):
     mine = joint_positions(m) * m.cm_per_unit
     keys = _key_frames(path, m)
     keyed_everywhere = functools.reduce(np.intersect1d, keys.values())
-    # Blender poses bones in float32: its rounding grows with the figure's size, and the export
-    # with Blender's default options makes the walk 17.7 times too large (31 m of extent)
+    # Blender poses bones in float32, whose rounding grows with the figure's size; the export with
+    # Blender's default options makes the walk 17.7 times too large (26 m of extent), where the two
+    # differ by 0.025 cm (more than float32 alone explains; docs/formats.md): 0.01 cm per 2.5 m
     tolerance = TOLERANCE_CM * max(1.0, _extent_cm(mine) / HUMAN_EXTENT_CM)
     d = np.linalg.norm(mine - ref, axis=-1)
     assert d[keyed_everywhere].max() < tolerance

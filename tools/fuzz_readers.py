@@ -295,7 +295,9 @@ def worker() -> int:
 
     from keyposes.errors import FormatError
     from keyposes.io import read
+    from keyposes.io.fbx import warm_up
 
+    warm_up()  # the FBX reader's child process started before the first case, not during it
     out = sys.stdout
     for line in sys.stdin:
         job = json.loads(line)

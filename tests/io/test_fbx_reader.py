@@ -241,9 +241,11 @@ def test_a_crash_in_the_compiled_reader_is_a_format_error_and_the_next_read_work
 
 @needs_engine
 def test_one_child_serves_many_reads():
-    before = fbx._engine._proc
-    read(DATA / "assimp_huesitos.fbx")
+    fbx.warm_up()
     child = fbx._engine._proc
+    assert child is not None and child.poll() is None  # started and ready before any file
+    before = child
+    read(DATA / "assimp_huesitos.fbx")
     read(DATA / "ufbx_max7_skin_5000_binary.fbx")
     assert child is not None and fbx._engine._proc is child and (before is None or before is child)
 

@@ -171,6 +171,13 @@ def serve() -> int:
         (size,) = _LEN.unpack(head)
         job = pickle.loads(requests.read(size))
         start = time.process_time()
+        if job.get("ping"):  # started and ready: pufbx imported
+            import pufbx  # noqa: F401
+
+            ready = pickle.dumps({"ok": "ready"})
+            answer.write(_LEN.pack(len(ready)) + ready)
+            answer.flush()
+            continue
         try:
             reply: dict[str, Any] = {"ok": extract(job["path"], job.get("take"), job["rate"])}
         except MemoryError:
@@ -204,14 +211,22 @@ class EngineProcess:
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env,
         )
 
+    def warm_up(self) -> None:
+        """Start the child now and wait until it has imported the engine (a batch or the fuzz
+        harness does this before its first file, so that no file pays the start)."""
+        self._ask({"ping": True})
+
     def request(self, path: str, take: str | None, rate: float) -> dict:
         """The child's answer for one file; raises :class:`EngineCrash` if it died reading it."""
+        return self._ask({"path": path, "take": take, "rate": rate})
+
+    def _ask(self, job: dict) -> Any:
         with self._lock:
             if self._proc is None or self._proc.poll() is not None:
                 self._proc = self._start()
             proc = self._proc
             assert proc.stdin is not None and proc.stdout is not None
-            data = pickle.dumps({"path": path, "take": take, "rate": rate})
+            data = pickle.dumps(job)
             try:
                 proc.stdin.write(_LEN.pack(len(data)) + data)
                 proc.stdin.flush()

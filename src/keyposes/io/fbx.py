@@ -19,6 +19,7 @@ are in ``meta["axes"]``).
 from __future__ import annotations
 
 import atexit
+import contextlib
 import math
 import os
 import warnings
@@ -34,7 +35,7 @@ from keyposes.io._fbx_engine import EngineCrash, EngineProcess, engine_available
 from keyposes.io._text import require_regular_file
 from keyposes.motion import Motion, Skeleton
 
-__all__ = ["read_fbx", "fbx_takes", "fbx_settings", "fbx_key_times", "FBXSettings", "FBXScaleWarning",
+__all__ = ["read_fbx", "fbx_takes", "fbx_settings", "fbx_key_times", "warm_up", "FBXSettings", "FBXScaleWarning",
            "FBX_TICKS_PER_SECOND"]
 
 FBX_TICKS_PER_SECOND = 46186158000
@@ -214,6 +215,14 @@ def fbx_settings(path) -> FBXSettings:
         return _settings(version, root)
     except ValueError as exc:
         raise FormatError(str(exc), path=str(path)) from None
+
+
+def warm_up() -> None:
+    """Start the compiled reader's child process now, if the extra is installed (for a process
+    that will read many FBX files and should not charge the start to the first one)."""
+    if engine_available():
+        with contextlib.suppress(EngineCrash, RuntimeError):  # the first read starts it again, says why
+            _engine.warm_up()
 
 
 def _require_engine() -> None:

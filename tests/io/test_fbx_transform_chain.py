@@ -169,3 +169,13 @@ def test_axes_that_are_not_three_different_axes_are_refused(tmp_path):
     write_scene(path, order=0, axes=(1, 1, 1, 1, 0, 1))
     with pytest.raises(fbx.FormatError, match="not three different axes"):
         read(path)
+
+
+def test_a_take_too_long_to_hold_is_refused_before_anything_is_sized(tmp_path):
+    path = tmp_path / "long.fbx"
+    write_scene(path, order=0)
+    stop = '"LocalStop", "KTime", "Time", "",'
+    path.write_text(path.read_text().replace(f"{stop}{SEC}", f"{stop}{SEC * 10**8}"))
+    with pytest.raises(fbx.FormatError, match=r"long.fbx: take 'Take 001' spans 1e\+08 s, 3e\+09 frames at 30 fps; "
+                                              r"keyposes reads at most 1,000,000 frames"):
+        read(path)

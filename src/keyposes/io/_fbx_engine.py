@@ -45,6 +45,16 @@ _LEN = struct.Struct("<Q")
 _NO_LIMIT = 1_000_000_000
 
 
+#: The most frames a take may have at the file's rate (about 2.3 hours at 120 fps). A baked take
+#: holds a translation, rotation and scale per animated node and frame, so a hostile stop time
+#: must not size the arrays.
+MAX_FRAMES = 1_000_000
+
+
+class Refused(ValueError):
+    """A file keyposes refuses itself (not ufbx): the message is the whole reason."""
+
+
 class EngineCrash(RuntimeError):
     """The child process died while reading a file (the message says how)."""
 
@@ -139,7 +149,17 @@ def extract(path: str, take: str | None, rate: float) -> dict:
     else:  # longest first; a stable sort keeps the file's order among equal ones
         candidates = sorted(range(len(takes)), key=lambda i: -(takes[i][2] - takes[i][1]))
     relevant = bones_needed(out["parents"], out["bone"])
+    skipped: list[str] = []
     for i in candidates:
+        name, begin, end = takes[i]
+        span = (end - begin) * rate
+        if not (np.isfinite(span) and span < MAX_FRAMES):
+            too_long = (f"take {name!r} spans {end - begin:.6g} s, {span:.6g} frames at {rate:.6g} fps; "
+                        f"keyposes reads at most {MAX_FRAMES:,} frames")
+            if take is not None:
+                raise Refused(too_long)
+            skipped.append(too_long)
+            continue
         baked = pufbx.bake_anim(scene, stacks[i].anim, resample_rate=float(rate),
                                 max_keyframe_segments=_NO_LIMIT, minimum_sample_rate=_NO_LIMIT)
         keys = {}
@@ -151,6 +171,8 @@ def extract(path: str, take: str | None, rate: float) -> dict:
         if take is not None or any(_varies(v) for v in keys.values()):
             out["take"], out["baked"] = i, keys
             break
+    if out["take"] < 0 and skipped:
+        raise Refused(skipped[0])
     return out
 
 
@@ -182,6 +204,8 @@ def serve() -> int:
             reply: dict[str, Any] = {"ok": extract(job["path"], job.get("take"), job["rate"])}
         except MemoryError:
             reply = {"error": "out of memory"}
+        except Refused as exc:
+            reply = {"refused": str(exc)}
         except Exception as exc:  # noqa: BLE001 (every failure of the engine is an answer, not a crash)
             reply = {"error": f"{type(exc).__name__}: {exc}".strip()}
         reply["cpu_s"] = time.process_time() - start
@@ -240,6 +264,8 @@ class EngineProcess:
                 raise EngineCrash(_death(code))
             reply = pickle.loads(body)
             self.last_cpu_s = float(reply.get("cpu_s", 0.0))
+        if "refused" in reply:
+            raise Refused(reply["refused"])
         if "error" in reply:
             raise RuntimeError(reply["error"])
         return reply["ok"]

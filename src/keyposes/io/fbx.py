@@ -31,7 +31,7 @@ import numpy as np
 from keyposes.errors import FormatError, MissingExtraError
 from keyposes.io import _fbx_container as container
 from keyposes.io import _fbx_pose as pose
-from keyposes.io._fbx_engine import EngineCrash, EngineProcess, engine_available
+from keyposes.io._fbx_engine import EngineCrash, EngineProcess, Refused, engine_available
 from keyposes.io._text import require_regular_file
 from keyposes.motion import Motion, Skeleton
 
@@ -237,6 +237,8 @@ def _scene(path: Path, take: str | None, fps: float) -> dict:
     except EngineCrash as exc:
         raise FormatError(f"{exc}; the file is malformed in a way keyposes' own checks did not catch",
                           path=str(path)) from None
+    except Refused as exc:
+        raise FormatError(str(exc), path=str(path)) from None
     except RuntimeError as exc:
         message = str(exc).splitlines()[0] if str(exc) else "unknown error"
         raise FormatError(f"ufbx cannot read it: {message}", path=str(path)) from None

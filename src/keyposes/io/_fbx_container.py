@@ -271,7 +271,11 @@ def _parse_ascii(data: bytes) -> FBXNode:
             if current is None:
                 raise ContainerError("'{' without a node name before it", line=line)
             if current.props and isinstance(current.props[-1], _ArrayMark):
-                in_array = True
+                fast = _ascii_array(data, pos, current.props[-1].count, line)
+                if fast is None:  # not a plain list of numbers: token by token, to name the problem
+                    in_array = True
+                    continue
+                current.props[-1], pos, line = fast
                 continue
             if len(stack) > MAX_DEPTH:
                 raise ContainerError(f"nodes nested more than {MAX_DEPTH} deep", line=line)
@@ -323,6 +327,38 @@ def _parse_ascii(data: bytes) -> FBXNode:
     if not root.children:
         raise ContainerError("no FBX nodes in the file", line=line)
     return root
+
+
+_NUM = rb"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?"
+# unambiguous (a comma between numbers, possessive repeats): no backtracking on a long array
+_ARRAY_BODY = re.compile(rb"\s*a\s*:\s*((?:" + _NUM + rb"(?:\s*,\s*" + _NUM + rb")*+)?+)\s*,?\s*\}")
+
+
+def _ascii_array(data: bytes, pos: int, count: int, line: int):
+    """``*N { a: v, v, ... }`` read in bulk from just after its ``{``: (values, position after
+    the ``}``, line there), or None when it is not a plain list of finite numbers of at most 40
+    characters (the token-by-token path then names what is wrong); a list of another length than
+    ``count`` is refused here.
+
+    Real ASCII files hold mesh arrays of millions of values; the regular expression checks the
+    syntax and NumPy converts, instead of one Python step per value."""
+    m = _ARRAY_BODY.match(data, pos)
+    if m is None:
+        return None
+    body = m.group(1)
+    tokens = body.replace(b"\n", b" ").split(b",")
+    tokens = [t.strip() for t in tokens]
+    if tokens and not tokens[-1]:
+        tokens.pop()
+    if any(len(t) > 40 or not t for t in tokens):
+        return None
+    end_line = line + data.count(b"\n", pos, m.end())
+    if len(tokens) != count:
+        raise ContainerError(f"array declares {count} values, holds {len(tokens)}", line=end_line)
+    values = np.array(tokens, dtype=np.bytes_).astype(np.float64) if tokens else np.empty(0)
+    if not np.isfinite(values).all():
+        return None
+    return values, m.end(), end_line
 
 
 def _continues(data: bytes, pos: int) -> bool:

@@ -1,4 +1,4 @@
-"""Export key poses as keys: glTF 2.0 (``.glb``, ``.gltf``) and USD (``.usda``, ``.usdc``, ``.usdz``).
+"""Export key poses as keys: glTF 2.0 (``.glb``, ``.gltf``), USD (``.usda``, ``.usdc``, ``.usdz``) and FBX.
 
 ::
 
@@ -14,10 +14,12 @@ time 0. Only the keys are written: every animated channel has one sample per key
 in between. ``interpolation="linear"`` plays exactly keyposes' slerp rebuild (rotations
 slerped, translations lerped), so the centimetre errors keyposes reports are the errors an
 engine shows; ``"cubic"`` (glTF only) writes ``CUBICSPLINE`` samplers with tangents fitted by
-least squares to the frames between the keys. See ``docs/export.md``.
+least squares to the frames between the keys. FBX (``.fbx``, binary 7.4, written by keyposes
+itself) has Euler curves only: it plays keyposes' ``linear`` (channel) rebuild, and the export
+reports that error and its gap to the slerp rebuild. See ``docs/export.md``.
 
 The optional dependencies (``pip install 'keyposes[export]'``) are imported only here, when a
-file is written.
+file is written; FBX needs none.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from keyposes.motion import Motion
 
 __all__ = ["EXPORT_SUFFIXES", "INTERPOLATIONS", "check_export", "export", "played_positions"]
 
-EXPORT_SUFFIXES = (".glb", ".gltf", ".usda", ".usdc", ".usdz")
+EXPORT_SUFFIXES = (".glb", ".gltf", ".usda", ".usdc", ".usdz", ".fbx")
 _NEEDS = {".glb": ("pygltflib", "pygltflib"), ".gltf": ("pygltflib", "pygltflib"),
           ".usda": ("pxr", "usd-core"), ".usdc": ("pxr", "usd-core"), ".usdz": ("pxr", "usd-core")}
 
@@ -143,10 +145,10 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear") -> Path
     Examples
     --------
     >>> import keyposes as kp
-    >>> check_export(kp.read(kp.sample_path()), "walk.fbx")  # doctest: +ELLIPSIS
+    >>> check_export(kp.read(kp.sample_path()), "walk.abc")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    keyposes.errors.SettingsError: walk.fbx: unknown export type '.fbx'; expected one of .glb, ...
+    keyposes.errors.SettingsError: walk.abc: unknown export type '.abc'; expected one of .glb, ...
     """
     path = Path(os.fspath(path))
     suffix = path.suffix.lower()
@@ -167,8 +169,18 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear") -> Path
         raise SettingsError(
             f"{path}: USD time samples are interpolated linearly only: use --interpolation linear, or a .glb for cubic"
         )
+    if suffix == ".fbx" and motion.skeleton is None:
+        raise SettingsError(
+            f"{path}: FBX export writes a skeleton of limb nodes and this clip has none (marker data): "
+            "export it as .glb or .gltf"
+        )
+    if suffix == ".fbx" and interpolation == "cubic":
+        raise SettingsError(
+            f"{path}: FBX export writes linear keys only: use --interpolation linear, or a .glb for cubic"
+        )
     check_writable(path, protect=(motion.source,))
-    _require(*_NEEDS[suffix], path)
+    if suffix in _NEEDS:
+        _require(*_NEEDS[suffix], path)
     return path
 
 
@@ -183,10 +195,10 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
         File frame indices, sorted, unique, at least two; the export spans ``keys[0] ..
         keys[-1]``.
     path : str or path-like
-        ``.glb``, ``.gltf``, ``.usda``, ``.usdc`` or ``.usdz``. Written atomically; never the
-        file the clip was read from.
+        ``.glb``, ``.gltf``, ``.usda``, ``.usdc``, ``.usdz`` or ``.fbx``. Written atomically;
+        never the file the clip was read from.
     interpolation : {"linear", "cubic"}
-        ``"cubic"`` for glTF only (USD time samples interpolate linearly).
+        ``"cubic"`` for glTF only (USD time samples and the FBX keys written are linear).
 
     Returns
     -------
@@ -194,12 +206,15 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
         JSON-ready: ``export`` (path), ``export_format``, ``interpolation``, ``n_keys``,
         ``span`` (first and last file frame), ``duration_s``, and the error of what is played
         against the original frames: ``played_position_max_cm``, ``played_position_mean_cm``
-        (for ``linear``, keyposes' slerp-rebuild errors).
+        (for ``linear``, keyposes' slerp-rebuild errors; for FBX, whose rotations are Euler
+        curves, the errors of keyposes' ``linear`` channel rebuild, which is what FBX plays,
+        and ``fbx_vs_slerp_max_cm``, the largest distance between that and the slerp rebuild).
 
     Raises
     ------
     SettingsError
-        Unknown suffix, marker data for USD, cubic for USD, bad keys or interpolation (exit 2).
+        Unknown suffix, marker data for USD or FBX, cubic for USD or FBX, bad keys or
+        interpolation (exit 2).
     MissingExtraError
         pygltflib or usd-core is not installed (names the extra).
     OutputError
@@ -210,7 +225,15 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
     is_usd = suffix.startswith(".usd")
     poses: KeyPoses | MarkerKeys = marker_keys(motion, keys) if motion.skeleton is None else key_poses(motion, keys)
     meta = _meta(motion, poses.keys, interpolation)
-    if is_usd:
+    played: np.ndarray | None = None
+    if suffix == ".fbx":
+        from keyposes.exporters._fbx import euler_played_positions, fbx_bytes
+
+        assert isinstance(poses, KeyPoses)
+        meta["written_in"] = "centimetres"
+        data = fbx_bytes(motion, poses, meta=meta)
+        played = euler_played_positions(motion, poses)
+    elif is_usd:
         from keyposes.exporters._usd import usd_bytes
 
         data = usd_bytes(poses, suffix=suffix, meta=meta)  # type: ignore[arg-type]
@@ -223,7 +246,9 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
             gltf = skeleton_gltf(poses, interpolation=interpolation, meta=meta)
         data = gltf_bytes(gltf, suffix)
     atomic_write_bytes(path, data, protect=(motion.source,))
-    err = np.linalg.norm(played_positions(poses, interpolation) - _original_cm(poses), axis=-1)
+    slerp = played_positions(poses, interpolation)
+    err = np.linalg.norm((slerp if played is None else played) - _original_cm(poses), axis=-1)
+    extra = {} if played is None else {"fbx_vs_slerp_max_cm": float(np.nanmax(np.linalg.norm(played - slerp, axis=-1)))}
     return {
         "export": str(path),
         "export_format": suffix[1:],
@@ -233,4 +258,5 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
         "duration_s": float(poses.times[-1]),
         "played_position_max_cm": float(np.nanmax(err)),
         "played_position_mean_cm": float(np.nanmean(err)),
+        **extra,
     }

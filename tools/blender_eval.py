@@ -1,8 +1,8 @@
 """Import keyposes' exports into Blender (``bpy``, headless) and read back what Blender plays.
 
-Used by ``tests/test_export_blender.py``, ``tests/test_blender_addon.py``,
-``benchmarks/export_blender.py`` and ``tools/render_blender_keys.py``; runs only where ``bpy`` is
-installed (the Blender venv of ``.ci/run``).
+Used by ``tests/test_export_blender.py``, ``tests/export/test_export_fbx_blender.py``,
+``tests/test_blender_addon.py``, ``benchmarks/export_blender.py`` and ``tools/render_blender_keys.py``;
+runs only where ``bpy`` is installed (the Blender venv of ``.ci/run``).
 
 Blender facts these helpers account for (Blender 5.0.1, measured):
 
@@ -15,6 +15,11 @@ Blender facts these helpers account for (Blender 5.0.1, measured):
   evaluates a rotation from linearly blended quaternion components, normalised (nlerp), not by
   slerp. The glTF importer reads only the values of a ``CUBICSPLINE`` sampler and sets
   automatic Bezier handles, ignoring the file's tangents.
+* The FBX importer sets the scene's rate from the file (``render.fps`` = the rate rounded,
+  ``fps_base`` = that / the rate) and places a key at ``1 + seconds * render.fps`` (the rounded
+  rate: a 120.00048 fps clip's keys land within 0.002 frames of ``1 + frame``). It converts
+  FBX centimetres to metres and Y-up to Z-up on the armature object, and writes quaternion
+  F-curves keyed at the union of each node's Euler-curve key times.
 * Blender is Z-up: a glTF / Y-up point ``(x, y, z)`` is Blender's ``(x, -z, y)``.
 """
 
@@ -29,6 +34,8 @@ __all__ = [
     "gltf_meta",
     "import_gltf",
     "import_usd",
+    "import_fbx",
+    "fbx_key_frames",
     "action_fcurves",
     "armature",
     "world_heads_yup_cm",
@@ -69,6 +76,21 @@ def import_usd(path, fps: float):
     scene = fresh_scene(fps)
     bpy.ops.wm.usd_import(filepath=str(path))
     return scene
+
+
+def import_fbx(path):
+    """Import an FBX file into an empty scene with Blender's importer (it sets the rate); returns the scene."""
+    import bpy
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if bpy.ops.import_scene.fbx(filepath=str(path)) != {"FINISHED"}:
+        raise RuntimeError(f"Blender's FBX importer did not read {path}")
+    return bpy.context.scene
+
+
+def fbx_key_frames(scene, seconds) -> np.ndarray:
+    """The Blender frames where the FBX importer puts keys at ``seconds`` from the take's start."""
+    return 1.0 + np.asarray(seconds, dtype=np.float64) * scene.render.fps
 
 
 def armature(scene=None):

@@ -14,11 +14,10 @@ from __future__ import annotations
 import json
 import struct
 import sys
-import warnings
 
 import numpy as np
 import pytest
-from conftest import SHARED_DATA
+from conftest import REPO, SHARED_DATA
 
 import keyposes
 from keyposes.errors import SettingsError
@@ -27,7 +26,9 @@ from keyposes.exporters._fbx import KTIME_PER_SECOND, euler_played_positions, fb
 from keyposes.exporters._pose import key_poses
 from keyposes.motion import Motion, Skeleton
 from keyposes.reconstruction import reconstruct
-from keyposes.rotations import quat_mul, quat_rotate
+
+sys.path.insert(0, str(REPO / "tools"))
+import ufbx_eval  # noqa: E402
 
 CLIPS = [
     None,  # the bundled CMU 02_01 walk (ZYX, root translation only)
@@ -35,7 +36,6 @@ CLIPS = [
     SHARED_DATA / "other" / "pymo" / "AV_8Walk_Meredith_HVHA_Rep1.bvh",  # XYZ order
     SHARED_DATA / "other" / "cmu_3dsmax_friendly" / "131_01.bvh",  # ZXY arms
 ]
-FBX_ORDERS = ("XYZ", "XZY", "YZX", "YXZ", "ZXY", "ZYX")  # ufbx's rotation order enum
 
 
 def _clip(path, sample_bvh):
@@ -167,68 +167,13 @@ def test_standard_rate_gets_its_time_mode(sample_bvh, tmp_path):
 
 
 def _ufbx(path, fps, names):
-    """What ufbx finds and plays: nodes, curves, local TRS at the keys and at every frame.
-
-    Nodes are returned in the order of ``names`` (ufbx lists them in an order of its own), which
-    must hold every node of the file and put parents first.
-    """
-    pufbx = pytest.importorskip("pufbx")
-    from pufbx.animation.bake_anim import bake_anim
-
-    scene = pufbx.load_fbx(str(path))
-    by_name = {scene.nodes[i].name: scene.nodes[i] for i in range(1, scene.num_nodes)}  # 0 is the scene's root
-    assert sorted(by_name) == sorted(names) and len(by_name) == scene.num_nodes - 1
-    nodes = [by_name[name] for name in names]
-    index = {n.typed_id: i for i, n in enumerate(nodes)}
-    parents = np.array([index.get(n.parent.typed_id, -1) for n in nodes])
-    (stack,) = [scene.anim_stacks[i] for i in range(scene.num_anim_stacks)]
-    # copies: pufbx's arrays and objects point into the scene, which is freed with it
-    curves = [scene.anim_curves[i].get_keyframes().copy() for i in range(scene.num_anim_curves)]
-
-    def local(bake):
-        out = {}
-        for bn in bake.modified_nodes:
-            r, t = bn.rotation_keys, bn.translation_keys
-            out[index[bn.typed_id]] = (r["time"].copy(), np.stack([r["value"][c] for c in "wxyz"], axis=-1),
-                                       t["time"].copy(), np.stack([t["value"][c] for c in "xyz"], axis=-1))
-        return out
-
-    at_keys = local(bake_anim(scene, stack.anim, resample_rate=fps, no_resample_rotation=True))
-    every = local(bake_anim(scene, stack.anim, resample_rate=fps, max_keyframe_segments=100_000))
-    rest_t = np.array([n.local_transform.translation.as_list() for n in nodes])
-    rest_q = np.array([[n.local_transform.rotation.w, n.local_transform.rotation.x, n.local_transform.rotation.y,
-                        n.local_transform.rotation.z] for n in nodes])
-    with warnings.catch_warnings():  # pufbx warns that its rotation-order enum class is not importable
-        warnings.simplefilter("ignore", UserWarning)
-        orders = [FBX_ORDERS[int(n.rotation_order)] for n in nodes]
-    return {"parents": parents, "bone": [n.bone is not None for n in nodes],
-            "orders": orders, "stack_times": (stack.time_begin, stack.time_end), "curves": curves,
-            "at_keys": at_keys, "every": every, "rest_t": rest_t, "rest_q": rest_q}
+    pytest.importorskip("pufbx")
+    return ufbx_eval.read(path, fps, names)
 
 
 def _node_names(kp):
     """The joints, then the ``_end`` leaves, as the exporter names them (no clashes in these clips)."""
     return list(kp.names) + [f"{kp.names[j]}_end" for j, _ in kp.end_sites]
-
-
-def _play(u, times):
-    """World positions (cm) of every node at ``times`` (s), from ufbx's baked local TRS."""
-    n = len(u["parents"])
-    q = np.tile(u["rest_q"], (len(times), 1, 1))
-    t = np.tile(u["rest_t"], (len(times), 1, 1))
-    for j, (rt, rv, tt, tv) in u["every"].items():
-        q[:, j] = np.stack([np.interp(times, rt, rv[:, c]) for c in range(4)], axis=-1)
-        t[:, j] = np.stack([np.interp(times, tt, tv[:, c]) for c in range(3)], axis=-1)
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    wq, wp = np.empty_like(q), np.empty_like(t)
-    for j in range(n):  # parents come first in the file
-        p = u["parents"][j]
-        if p < 0:
-            wq[:, j], wp[:, j] = q[:, j], t[:, j]
-        else:
-            wq[:, j] = quat_mul(wq[:, p], q[:, j])
-            wp[:, j] = wp[:, p] + quat_rotate(wq[:, p], t[:, j])
-    return wp
 
 
 @pytest.mark.parametrize("path", CLIPS, ids=lambda p: "02_01_walk" if p is None else p.name)
@@ -241,7 +186,7 @@ def test_ufbx_reads_the_keys_and_plays_the_channel_rebuild(path, sample_bvh, tmp
     n = skel.n_joints
     kp = key_poses(motion, keys)
     u = _ufbx(out, motion.fps, _node_names(kp))
-    # the skeleton: names (checked by _ufbx), parents, limb nodes, each joint's own rotation order
+    # the skeleton: names (checked by ufbx_eval.read), parents, limb nodes, each joint's own rotation order
     assert all(u["bone"])
     np.testing.assert_array_equal(u["parents"][:n], skel.parents)
     assert u["orders"][:n] == [fbx_order(skel.rotation_order(j)) if skel.rotation_order(j) else "XYZ"
@@ -269,7 +214,7 @@ def test_ufbx_reads_the_keys_and_plays_the_channel_rebuild(path, sample_bvh, tmp
             np.testing.assert_allclose(tv, kp.translations[:, j] * 100.0, atol=1e-3)
     # what ufbx plays at every frame: the channel (Euler) rebuild; at the keys: the original
     rows = kp.key_rows
-    played = _play(u, np.arange(kp.n_span) * motion.frame_time)[:, :n]
+    played = ufbx_eval.world_positions_cm(u, np.arange(kp.n_span) * motion.frame_time)[:, :n]
     euler = euler_played_positions(motion, kp)
     gap = np.linalg.norm(played - euler, axis=-1).max()
     assert gap < 0.01, f"ufbx plays {gap:.4f} cm away from keyposes' channel rebuild"
@@ -310,7 +255,7 @@ def test_curves_are_continuous_where_the_file_wraps(tmp_path):
     # played along the way the arm turned, not back through 0: within float32 of the clip
     assert summary["played_position_max_cm"] < 0.01
     u = _ufbx(out, motion.fps, ["root", "arm", "arm_end"])
-    played = _play(u, np.arange(61) / 30.0)[:, :2]
+    played = ufbx_eval.world_positions_cm(u, np.arange(61) / 30.0)[:, :2]
     orig = _original_cm(motion, keys)
     assert np.linalg.norm(played - orig, axis=-1).max() < 0.01
 

@@ -10,9 +10,12 @@ pufbx facts these helpers account for (pufbx 0.1.0):
   before :func:`read` returns.
 * It exposes no curve-to-node connections, no GlobalSettings and no evaluation, only
   ``bake_anim``: ``no_resample_rotation=True`` gives each node's local rotation at the
-  curves' own key times, and a resample at the clip's rate with an unbounded
-  ``max_keyframe_segments`` (ufbx caps it at 32 per key interval by default) gives the
-  rotation FBX plays at every frame (each Euler curve interpolated, then composed).
+  curves' own key times, and a resample at the clip's rate gives the rotation FBX plays at
+  every frame (each Euler curve interpolated, then composed), provided two defaults of ufbx
+  are lifted: ``max_keyframe_segments`` (32 samples per key interval at most) and
+  ``minimum_sample_rate`` (19.5: key intervals shorter than 1/19.5 s are taken for an
+  exporter's bake and not resampled, their rotation then blended as quaternions, which is not
+  what FBX plays between Euler keys).
 * ``Node.rotation_order`` warns that its enum class is not importable; the value is right.
 """
 
@@ -81,7 +84,8 @@ def read(path, fps: float, names) -> dict:
         "stack_times": (float(stacks[0].time_begin), float(stacks[0].time_end)),
         "curves": [scene.anim_curves[i].get_keyframes().copy() for i in range(scene.num_anim_curves)],
         "at_keys": local(bake_anim(scene, anim, resample_rate=fps, no_resample_rotation=True)),
-        "every": local(bake_anim(scene, anim, resample_rate=fps, max_keyframe_segments=100_000)),
+        "every": local(bake_anim(scene, anim, resample_rate=fps, max_keyframe_segments=1_000_000,
+                                 minimum_sample_rate=1e9)),
         "rest_t": np.array([n.local_transform.translation.as_list() for n in nodes]),
         "rest_q": np.array([[n.local_transform.rotation.w, n.local_transform.rotation.x,
                              n.local_transform.rotation.y, n.local_transform.rotation.z] for n in nodes]),

@@ -46,9 +46,14 @@ def _clip(path, sample_bvh):
 
 
 def _keys(motion, step):
+    """Keys about ``step`` frames apart, plus a run one and two frames apart in the middle
+    (intervals shorter than ufbx's "already baked" threshold of 1/19.5 s)."""
     first = 1 if motion.reference_frame == 0 else 0
     rng = np.random.default_rng(3)
     inner = np.arange(first + step, motion.n_frames - 1, step) + rng.integers(-step // 3, step // 3 + 1, 1)
+    mid = motion.n_frames // 2
+    dense = np.r_[mid:mid + 3, mid + 5:mid + 12:2]
+    inner = np.r_[inner, dense]
     return np.unique(np.r_[first, inner[(inner > first) & (inner < motion.n_frames - 1)], motion.n_frames - 1])
 
 

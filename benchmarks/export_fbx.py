@@ -17,7 +17,8 @@ and frames of the span, in cm:
   ``FBX`` is what the file plays; float32 in the file);
 * ``Blender``: Blender's FBX import, played at every frame, against the original (Blender
   turns the Euler curves into quaternion curves keyed at the keys and blends them linearly);
-  ``keys/curve`` says whether every F-curve has exactly one keyframe per key;
+  ``at keys``: the same at the keys only; ``keys/curve`` says whether every F-curve has
+  exactly one keyframe per key;
 * ``greedy lin``: the keys and FBX error of ``--method greedy --rebuild linear --max-error E``,
   a count search measured on the channel rebuild, so within E where the FBX is played.
 
@@ -60,8 +61,8 @@ def main(argv=None) -> int:
         "cm, largest over joints and frames of the span (T-pose left out); keys: optimal --max-error E",
         "",
         f"{'clip':34s} {'E':>3s} {'keys':>5s} {'slerp':>6s} {'FBX':>7s} {'FBX-slerp':>9s} {'ufbx':>7s} "
-        f"{'Blender':>7s} {'keys/curve':>10s}   greedy lin: keys, FBX",
-        "-" * 118,
+        f"{'Blender':>7s} {'at keys':>7s} {'keys/curve':>10s}   greedy lin: keys, FBX",
+        "-" * 126,
     ]
     gaps, over = [], 0
     for f in files:
@@ -90,9 +91,8 @@ def main(argv=None) -> int:
             gaps.append(gap)
             over += fbx_max > budget
             ufbx_gap = np.linalg.norm(ufbx_cm - euler, axis=-1).max()
-            blender_max = np.linalg.norm(blender - orig, axis=-1).max()
-            ok = "yes" if counts == {len(keys)} and np.linalg.norm(blender - orig, axis=-1)[rows].max() < 0.01 \
-                else f"NO {sorted(counts)}"
+            blender_err = np.linalg.norm(blender - orig, axis=-1)
+            ok = "yes" if counts == {len(keys)} else f"NO {sorted(counts)}"
             greedy = kp.extract(motion, kp.Settings(method="greedy", rebuild="linear",
                                                     budget=kp.Budget(max_error=budget)))
             g_keys = np.asarray(greedy.keys)
@@ -100,9 +100,10 @@ def main(argv=None) -> int:
                                    - orig[: int(g_keys[-1] - g_keys[0] + 1)], axis=-1).max() \
                 if g_keys[0] == keys[0] else float("nan")
             lines.append(f"{f.name[:34]:34s} {budget:3g} {len(keys):5d} {slerp_max:6.3f} {fbx_max:7.3f} {gap:9.3f} "
-                         f"{ufbx_gap:7.4f} {blender_max:7.3f} {ok:>10s}   {len(g_keys):4d}, {g_max:6.3f}")
+                         f"{ufbx_gap:7.4f} {blender_err.max():7.3f} {blender_err[rows].max():7.4f} {ok:>10s}   "
+                         f"{len(g_keys):4d}, {g_max:6.3f}")
             print(lines[-1], flush=True)
-    lines += ["-" * 118,
+    lines += ["-" * 126,
               f"FBX over its budget in {over} of {len(gaps)} rows; FBX-slerp gap: median {np.median(gaps):.3f} cm, "
               f"largest {max(gaps):.3f} cm"]
     text = "\n".join(lines) + "\n"

@@ -18,9 +18,9 @@ container is small and fully specified by what readers check:
   zero bytes, zero padding to a 16-byte boundary, the version, 120 zero bytes and a fixed
   16-byte magic.
 
-The FBX SDK checks the footer code against the file's ``FileId`` and ``CreationTime``;
-keyposes writes the one consistent triple that Blender's exporter also writes (a fixed
-creation time of 1970-01-01 10:00), which also makes the bytes reproducible.
+The ``FileId``, ``CreationTime`` and footer code are the fixed triple Blender's exporter writes
+(a creation time of 1970-01-01 10:00; its source says the SDK's readers check the three against
+each other), so no clock goes into the file and the same keys give the same bytes.
 """
 
 from __future__ import annotations

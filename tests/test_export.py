@@ -289,8 +289,8 @@ def test_validator_passes_markers(shared_data, tmp_path):
 
 def test_unknown_suffix_and_no_file(sample_bvh, tmp_path):
     motion = keyposes.read(sample_bvh)
-    with pytest.raises(SettingsError, match="unknown export type '.fbx'"):
-        export(motion, [1, 10], tmp_path / "a.fbx")
+    with pytest.raises(SettingsError, match="unknown export type '.abc'"):
+        export(motion, [1, 10], tmp_path / "a.abc")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -344,7 +344,7 @@ def test_cli_export_and_extract_export(sample_bvh, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("target,code,match", [
-    ("a.fbx", 2, "unknown export type"),
+    ("a.abc", 2, "unknown export type"),
     ("missing/a.glb", 1, "does not exist"),
 ])
 def test_cli_export_refuses_before_any_work(sample_bvh, tmp_path, capsys, target, code, match):

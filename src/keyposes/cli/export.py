@@ -1,4 +1,4 @@
-"""``keyposes export``: the key poses of one clip as keys in a glTF 2.0 or USD file.
+"""``keyposes export``: the key poses of one clip as keys in a glTF 2.0, USD or FBX file.
 
 The same extract options pick the keys (``--method``, ``--keys``/``--rate``/``--max-error``,
 ...); ``keyposes extract ... --export OUT`` does the same in one run with the other outputs.
@@ -33,7 +33,7 @@ def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
 
 
 def add(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("export", help="the key poses of one clip as keys in glTF 2.0 (.glb/.gltf) or USD")
+    p = sub.add_parser("export", help="the key poses of one clip as keys in glTF 2.0 (.glb/.gltf), USD or FBX")
     p.add_argument("file", metavar="FILE", help=o.FILE_HELP)
     o.add_extract_options(p)
     add_export_options(p, required=True)

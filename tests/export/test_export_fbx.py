@@ -300,3 +300,43 @@ def test_fbx_needs_no_optional_package(sample_bvh, tmp_path, monkeypatch):
         monkeypatch.setitem(sys.modules, module, None)
     export(keyposes.read(sample_bvh), [1, 100, 343], tmp_path / "a.fbx")
     assert (tmp_path / "a.fbx").stat().st_size > 0
+
+
+def _slerp_turn_bvh(path):
+    """A BVH whose arm turns along the slerp path between two rotations 100 and 80 degrees apart:
+    two keys rebuild it exactly by slerp, while its Euler channels interpolated linearly do not."""
+    from keyposes.io.bvh import write_bvh
+    from keyposes.rotations import euler_to_quat, quat_to_euler, slerp
+
+    n = 61
+    skel = Skeleton(names=("root", "arm", "hand"), parents=np.array([-1, 0, 1]),
+                    offsets=np.array([[0, 0, 0], [0, 10, 0], [0, 30, 0]]),
+                    channels=(("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
+                              ("Zrotation", "Xrotation", "Yrotation"), ("Zrotation", "Xrotation", "Yrotation")),
+                    end_sites=((2, np.array([0.0, 5.0, 0.0])),))
+    q = slerp(np.tile([1.0, 0, 0, 0], (n, 1)), np.tile(euler_to_quat(np.array([100.0, 80.0, 0.0]), "ZXY"), (n, 1)),
+              np.linspace(0, 1, n))
+    values = np.zeros((n, 12))
+    values[:, 1] = 100.0
+    values[:, 6:9] = quat_to_euler(q, "ZXY")
+    write_bvh(Motion(values=values, frame_time=1 / 30, skeleton=skel, length_unit="cm", cm_per_unit=1.0), path)
+    return path
+
+
+def test_cli_warns_where_fbx_plays_over_the_budget(tmp_path, capsys):
+    from keyposes.cli import main
+
+    bvh = _slerp_turn_bvh(tmp_path / "turn.bvh")
+    common = ["export", str(bvh), "--length-unit", "cm", "--max-error", "0.5", "--json"]
+    assert main([*common, "--method", "uniform", "-o", str(tmp_path / "slerp.fbx")]) == 0
+    captured = capsys.readouterr()
+    record = json.loads(captured.out)
+    assert record["n_keys"] == 2 and record["errors"]["position_max_cm"] < 1e-6  # slerp: exact
+    assert record["export"]["played_position_max_cm"] > 1.0  # FBX: Euler curves
+    warning = [line for line in captured.err.splitlines() if "warning" in line]
+    assert len(warning) == 1 and "over the 0.5 cm budget" in warning[0] and "--rebuild linear" in warning[0]
+    # keys chosen on the channel rebuild hold in FBX, and nothing is said
+    assert main([*common, "--method", "greedy", "--rebuild", "linear", "-o", str(tmp_path / "linear.fbx")]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["export"]["played_position_max_cm"] <= 0.5
+    assert "warning" not in captured.err

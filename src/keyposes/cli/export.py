@@ -48,8 +48,22 @@ def check(motion: Motion, args: argparse.Namespace) -> None:
 
 
 def write(motion: Motion, keys, args: argparse.Namespace) -> dict:
-    """Write the export for ``keys`` (file frame numbers); the fields to report."""
-    return export(motion, keys, args.export, interpolation=args.interpolation)
+    """Write the export for ``keys`` (file frame numbers); the fields to report.
+
+    An FBX plays its Euler curves (keyposes' channel rebuild): where that is over a
+    ``--max-error`` budget on the largest joint error, a one-line warning says so and how to
+    choose keys that hold in FBX.
+    """
+    fields = export(motion, keys, args.export, interpolation=args.interpolation)
+    budget = getattr(args, "max_error", None)
+    if (fields["export_format"] == "fbx" and budget is not None
+            and getattr(args, "error_measure", "position_max_cm") == "position_max_cm"
+            and fields["played_position_max_cm"] > budget * (1 + 1e-9)):
+        o.say(f"keyposes: warning: {fields['export']}: FBX plays each Euler curve on its own: "
+              f"{fields['played_position_max_cm']:.4g} cm max, over the {budget:g} cm budget the keys were "
+              f"chosen for (--rebuild {args.rebuild}); choose them with --rebuild linear (e.g. --method greedy) "
+              "for FBX")
+    return fields
 
 
 def run(args: argparse.Namespace) -> int:

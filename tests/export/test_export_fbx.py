@@ -340,3 +340,30 @@ def test_cli_warns_where_fbx_plays_over_the_budget(tmp_path, capsys):
     captured = capsys.readouterr()
     assert json.loads(captured.out)["export"]["played_position_max_cm"] <= 0.5
     assert "warning" not in captured.err
+
+
+@pytest.mark.parametrize("path", CLIPS, ids=lambda p: "02_01_walk" if p is None else p.name)
+def test_keyposes_reads_its_fbx_back(path, sample_bvh, tmp_path):
+    """keyposes' own FBX reader gives back the key poses at the keys and the Euler playback between."""
+    pytest.importorskip("keyposes.io.fbx", reason="the FBX reader is not in this build")
+    pytest.importorskip("pufbx")
+    from keyposes.kinematics import joint_positions
+
+    motion = _clip(path, sample_bvh)
+    keys = _keys(motion, max(2, int(round(motion.fps / 8))))
+    out = tmp_path / "keys.fbx"
+    export(motion, keys, out)
+    back = keyposes.read(out)
+    kp = key_poses(motion, keys)
+    assert back.format == "fbx" and back.n_frames == kp.n_span
+    assert back.fps == pytest.approx(motion.fps, rel=1e-9)
+    names = list(back.skeleton.names)
+    assert set(kp.names) <= set(names)
+    cols = [names.index(name) for name in kp.names]
+    played = joint_positions(back)[:, cols] * back.cm_per_unit
+    rows = kp.key_rows
+    orig = _original_cm(motion, keys)
+    at_keys = np.linalg.norm(played[rows] - orig[rows], axis=-1).max()
+    assert at_keys < 0.01, f"the key poses read back are {at_keys:.4f} cm from the file's"
+    between = np.linalg.norm(played - euler_played_positions(motion, kp), axis=-1).max()
+    assert between < 0.01, f"the frames read back are {between:.4f} cm from the FBX's Euler playback"

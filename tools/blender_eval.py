@@ -1,8 +1,9 @@
 """Import keyposes' exports into Blender (``bpy``, headless) and read back what Blender plays.
 
-Used by ``tests/test_export_blender.py``, ``tests/export/test_export_fbx_blender.py``,
-``tests/test_blender_addon.py``, ``benchmarks/export_blender.py`` and ``tools/render_blender_keys.py``;
-runs only where ``bpy`` is installed (the Blender venv of ``.ci/run``).
+Used by ``tests/blender/test_export_blender.py``, ``tests/blender/test_blender_addon.py``,
+``tests/export/test_export_fbx_blender.py``, ``benchmarks/export_blender.py``, ``benchmarks/export_fbx.py``
+and ``tools/render_blender_keys.py``; runs only where ``bpy`` is installed (the Blender venv of
+``.ci/run``).
 
 Blender facts these helpers account for (Blender 5.0.1, measured):
 

@@ -328,18 +328,24 @@ def test_cli_warns_where_fbx_plays_over_the_budget(tmp_path, capsys):
 
     bvh = _slerp_turn_bvh(tmp_path / "turn.bvh")
     common = ["export", str(bvh), "--length-unit", "cm", "--max-error", "0.5", "--json"]
-    assert main([*common, "--method", "uniform", "-o", str(tmp_path / "slerp.fbx")]) == 0
+    assert main([*common, "--method", "uniform", "--rebuild", "slerp", "-o", str(tmp_path / "slerp.fbx")]) == 0
     captured = capsys.readouterr()
     record = json.loads(captured.out)
     assert record["n_keys"] == 2 and record["errors"]["position_max_cm"] < 1e-6  # slerp: exact
     assert record["export"]["played_position_max_cm"] > 1.0  # FBX: Euler curves
     warning = [line for line in captured.err.splitlines() if "warning" in line]
-    assert len(warning) == 1 and "over the 0.5 cm budget" in warning[0] and "--rebuild linear" in warning[0]
-    # keys chosen on the channel rebuild hold in FBX, and nothing is said
-    assert main([*common, "--method", "greedy", "--rebuild", "linear", "-o", str(tmp_path / "linear.fbx")]) == 0
-    captured = capsys.readouterr()
-    assert json.loads(captured.out)["export"]["played_position_max_cm"] <= 0.5
-    assert "warning" not in captured.err
+    assert len(warning) == 1 and "over the 0.5 cm budget" in warning[0] and "--rebuild euler" in warning[0]
+    # keys chosen on the channel (Euler) rebuild hold in FBX, and nothing is said: that is the
+    # default for an .fbx, and what --rebuild linear (its older name) also gives
+    for rebuild in ([], ["--rebuild", "linear"]):
+        for method in ("uniform", "optimal"):
+            assert main([*common, "--method", method, *rebuild, "-o", str(tmp_path / "euler.fbx")]) == 0
+            captured = capsys.readouterr()
+            record = json.loads(captured.out)
+            assert record["export"]["played_position_max_cm"] <= 0.5, (method, rebuild)
+            assert record["n_keys"] > 2 and "warning" not in captured.err
+            if not rebuild:
+                assert record["export"]["played_rebuild"] == "euler"
 
 
 @pytest.mark.parametrize("path", CLIPS, ids=lambda p: "02_01_walk" if p is None else p.name)

@@ -7,14 +7,15 @@ The same extract options pick the keys (``--method``, ``--keys``/``--rate``/``--
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from keyposes.cli import _options as o
-from keyposes.exporters import EXPORT_SUFFIXES, INTERPOLATIONS, check_export, export
+from keyposes.exporters import EXPORT_SUFFIXES, INTERPOLATIONS, TARGETS, check_export, export, rebuild_for
 from keyposes.motion import Motion
 from keyposes.outputs import dumps, summary_line
 from keyposes.pipeline import extract
 
-__all__ = ["add", "add_export_options", "run"]
+__all__ = ["add", "add_export_options", "resolve_rebuild", "run"]
 
 
 def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
@@ -28,8 +29,24 @@ def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
         p.add_argument("--export", default=None, metavar="OUT",
                        help=f"also write the key poses as keys to OUT ({kinds})")
     p.add_argument("--interpolation", choices=INTERPOLATIONS, default="linear",
-                   help="between keys: linear (slerp: plays exactly the rebuild keyposes measures; default) or "
-                        "cubic (glTF CUBICSPLINE, tangents fitted to the frames between keys)")
+                   help="between keys: linear (plays exactly the rebuild keyposes measures for --target; default) "
+                        "or cubic (glTF CUBICSPLINE, tangents fitted to the frames between keys; the errors in cm and "
+                        "a cm --max-error are then those of cubic keys: with --method optimal, the fewest cubic keys)")
+    p.add_argument("--target", choices=TARGETS, default="spec",
+                   help="who plays the file: spec (an engine that follows the glTF specification: slerp; default) "
+                        "or blender (its glTF and FBX importers play quaternion keys as nlerp): chooses the default "
+                        "--rebuild (for an .fbx and spec: euler, as FBX plays its Euler curves), so that the errors "
+                        "and a --max-error budget hold where the keys are played")
+    # None: not given, resolved from --target by resolve_rebuild
+    p.set_defaults(rebuild=None)
+
+
+def resolve_rebuild(args: argparse.Namespace) -> None:
+    """``args.rebuild`` from ``--target`` and the export's type where ``--rebuild`` was not given
+    (nlerp for Blender, euler for an FBX elsewhere, slerp else)."""
+    if getattr(args, "rebuild", "slerp") is None:
+        out = getattr(args, "export", None)
+        args.rebuild = rebuild_for(getattr(args, "target", "spec"), Path(out).suffix if out else "")
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -44,29 +61,32 @@ def add(sub: argparse._SubParsersAction) -> None:
 def check(motion: Motion, args: argparse.Namespace) -> None:
     """Refuse an impossible export target before any work (no-op without one)."""
     if getattr(args, "export", None):
-        check_export(motion, args.export, interpolation=args.interpolation)
+        check_export(motion, args.export, interpolation=args.interpolation, target=args.target)
 
 
 def write(motion: Motion, keys, args: argparse.Namespace) -> dict:
     """Write the export for ``keys`` (file frame numbers); the fields to report.
 
-    An FBX plays its Euler curves (keyposes' channel rebuild): where that is over a
-    ``--max-error`` budget on the largest joint error, a one-line warning says so and how to
-    choose keys that hold in FBX.
+    An FBX plays its Euler curves (keyposes' euler rebuild): where that is over a
+    ``--max-error`` budget on the largest joint error (keys chosen with another ``--rebuild``),
+    a one-line warning says so and how to choose keys that hold in FBX.
     """
-    fields = export(motion, keys, args.export, interpolation=args.interpolation)
+    fields = export(motion, keys, args.export, interpolation=args.interpolation, target=args.target)
+    if "warning" in fields:
+        o.say(f"keyposes: warning: {fields['export']}: {fields['warning']}")
     budget = getattr(args, "max_error", None)
     if (fields["export_format"] == "fbx" and budget is not None
             and getattr(args, "error_measure", "position_max_cm") == "position_max_cm"
             and fields["played_position_max_cm"] > budget * (1 + 1e-9)):
         o.say(f"keyposes: warning: {fields['export']}: FBX plays each Euler curve on its own: "
               f"{fields['played_position_max_cm']:.4g} cm max, over the {budget:g} cm budget the keys were "
-              f"chosen for (--rebuild {args.rebuild}); choose them with --rebuild linear (e.g. --method greedy) "
+              f"chosen for (--rebuild {args.rebuild}); choose them with --rebuild euler (the default for .fbx) "
               "for FBX")
     return fields
 
 
 def run(args: argparse.Namespace) -> int:
+    resolve_rebuild(args)
     settings = o.settings(args)
     motion = o.read_one(args.file, args)
     check(motion, args)
@@ -76,7 +96,9 @@ def run(args: argparse.Namespace) -> int:
         print(dumps({**ex.result.to_json(), "export": fields}))
     else:
         print(summary_line(ex.result))
-        o.say(f"wrote {fields['export']}: {fields['n_keys']} keys, {fields['interpolation']}; "
-              f"played error {fields['played_position_max_cm']:.3g} cm max, "
+        o.say(f"wrote {fields['export']}: {fields['n_keys']} keys ({fields['stored_floats']} floats), "
+              f"{fields['interpolation']}; played error ({fields['played_rebuild']}, as "
+              f"{'the glTF specification' if fields['interpolation'] == 'cubic' else fields['target']} plays it) "
+              f"{fields['played_position_max_cm']:.4g} cm max, "
               f"{fields['played_position_mean_cm']:.3g} cm mean")
     return 0

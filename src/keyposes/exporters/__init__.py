@@ -12,11 +12,15 @@
 extraction's JSON record); the export covers ``keys[0] .. keys[-1]``, with ``keys[0]`` at
 time 0. Only the keys are written: every animated channel has one sample per key and nothing
 in between. ``interpolation="linear"`` plays exactly keyposes' slerp rebuild (rotations
-slerped, translations lerped), so the centimetre errors keyposes reports are the errors an
-engine shows; ``"cubic"`` (glTF only) writes ``CUBICSPLINE`` samplers with tangents fitted by
-least squares to the frames between the keys. FBX (``.fbx``, binary 7.4, written by keyposes
-itself) has Euler curves only: it plays keyposes' ``linear`` (channel) rebuild, and the export
-reports that error and its gap to the slerp rebuild. See ``docs/export.md``.
+slerped, translations lerped) in an engine that follows the glTF specification
+(``target="spec"``), and its nlerp rebuild in Blender (``target="blender"``: Blender's glTF
+importer makes one F-curve per quaternion component), so the centimetre errors keyposes
+reports for the matching ``--rebuild`` are the errors the target shows; ``"cubic"`` (glTF
+only) writes ``CUBICSPLINE`` samplers with tangents fitted by least squares to the frames
+between the keys. FBX (``.fbx``, binary 7.4, written by keyposes itself) has Euler curves
+only: it plays keyposes' ``euler`` (channel) rebuild (``target="spec"``; Blender's FBX importer
+turns the curves into quaternion keys, nlerp), and the export reports that error and its gap
+to the slerp rebuild. See ``docs/export.md``.
 
 The optional dependencies (``pip install 'keyposes[export]'``) are imported only here, when a
 file is written; FBX needs none.
@@ -34,7 +38,31 @@ from keyposes.exporters._pose import INTERPOLATIONS, KeyPoses, MarkerKeys, key_p
 from keyposes.io._atomic import atomic_write_bytes, check_writable
 from keyposes.motion import Motion
 
-__all__ = ["EXPORT_SUFFIXES", "INTERPOLATIONS", "check_export", "export", "played_positions"]
+__all__ = ["BLENDER_CUBIC", "EXPORT_SUFFIXES", "INTERPOLATIONS", "TARGETS", "check_export", "export",
+           "played_positions", "rebuild_for"]
+
+#: Who plays the file: an engine that follows the glTF specification (slerp), or Blender
+#: (its glTF importer turns quaternion keys into per-component F-curves: nlerp).
+TARGETS = ("spec", "blender")
+#: What ``export --target blender --interpolation cubic`` says (one line).
+BLENDER_CUBIC = ("Blender's glTF importer cannot play cubic keys as written: it keeps the values and drops "
+                 "the tangents (automatic Bezier handles instead); use linear, or the add-on, which writes "
+                 "the fitted handles itself")
+
+
+def rebuild_for(target: str, suffix: str = "") -> str:
+    """The rebuild a target plays linear keys with.
+
+    ``"nlerp"`` for Blender (its glTF and FBX importers both make quaternion F-curves),
+    ``"euler"`` for an FBX (``suffix=".fbx"``) elsewhere (FBX has Euler curves only, each
+    interpolated on its own), ``"slerp"`` else.
+    """
+    if target not in TARGETS:
+        raise SettingsError(f"unknown target {target!r}; choose one of {', '.join(TARGETS)}")
+    if target == "blender":
+        return "nlerp"
+    return "euler" if str(suffix).lower() == ".fbx" else "slerp"
+
 
 EXPORT_SUFFIXES = (".glb", ".gltf", ".usda", ".usdc", ".usdz", ".fbx")
 _NEEDS = {".glb": ("pygltflib", "pygltflib"), ".gltf": ("pygltflib", "pygltflib"),
@@ -51,7 +79,7 @@ def _require(module: str, package: str, path: Path) -> None:
                                 extra="export") from None
 
 
-def _meta(motion: Motion, keys: np.ndarray, interpolation: str) -> dict:
+def _meta(motion: Motion, keys: np.ndarray, interpolation: str, target: str = "spec") -> dict:
     from keyposes.versions import version
 
     return {
@@ -67,11 +95,13 @@ def _meta(motion: Motion, keys: np.ndarray, interpolation: str) -> dict:
         "cm_per_unit": float(motion.cm_per_unit),
         "written_in": "metres",
         "interpolation": interpolation,
+        "target": target,
         "keyposes_version": version(),
     }
 
 
-def played_positions(poses: KeyPoses | MarkerKeys, interpolation: str = "linear") -> np.ndarray:
+def played_positions(poses: KeyPoses | MarkerKeys, interpolation: str = "linear", *,
+                     target: str = "spec") -> np.ndarray:
     """What an engine plays from the exported keys at every frame of the span, in cm.
 
     Parameters
@@ -79,8 +109,11 @@ def played_positions(poses: KeyPoses | MarkerKeys, interpolation: str = "linear"
     poses : KeyPoses or MarkerKeys
         From :func:`keyposes.exporters._pose.key_poses` / ``marker_keys``.
     interpolation : {"linear", "cubic"}
-        ``"linear"``: slerp / lerp. ``"cubic"``: glTF ``CUBICSPLINE`` with the fitted tangents,
-        rotations normalised after evaluation.
+        ``"linear"``: slerp (``target="spec"``) or nlerp (``"blender"``) / lerp. ``"cubic"``:
+        glTF ``CUBICSPLINE`` with the fitted tangents, rotations normalised after evaluation
+        (as the specification says; Blender's importer does not play this, see
+        :data:`BLENDER_CUBIC`).
+    target : {"spec", "blender"}
 
     Returns
     -------
@@ -109,7 +142,7 @@ def played_positions(poses: KeyPoses | MarkerKeys, interpolation: str = "linear"
         q = cubic(poses.rotations, poses.frame_rotations)
         t = cubic(poses.translations, poses.frame_translations)
     else:
-        q, t = poses.play_linear()
+        q, t = poses.play_linear(rebuild_for(target))
     return poses.positions_cm(q, t)
 
 
@@ -119,7 +152,7 @@ def _original_cm(poses: KeyPoses | MarkerKeys) -> np.ndarray:
     return poses.positions_cm(poses.frame_rotations, poses.frame_translations)
 
 
-def check_export(motion: Motion, path, *, interpolation: str = "linear") -> Path:
+def check_export(motion: Motion, path, *, interpolation: str = "linear", target: str = "spec") -> Path:
     """Check that ``motion`` can be exported to ``path`` before any work is done.
 
     Everything :func:`export` refuses for the target (suffix, interpolation, a skeleton where
@@ -159,6 +192,7 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear") -> Path
         )
     if interpolation not in INTERPOLATIONS:
         raise SettingsError(f"unknown interpolation {interpolation!r}; choose one of {', '.join(INTERPOLATIONS)}")
+    rebuild_for(target)
     is_usd = suffix.startswith(".usd")
     if is_usd and motion.skeleton is None:
         raise SettingsError(
@@ -184,7 +218,7 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear") -> Path
     return path
 
 
-def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict:
+def export(motion: Motion, keys, path, *, interpolation: str = "linear", target: str = "spec") -> dict:
     """Write the key poses of ``motion`` to ``path``, format chosen by the suffix.
 
     Parameters
@@ -199,16 +233,26 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
         never the file the clip was read from.
     interpolation : {"linear", "cubic"}
         ``"cubic"`` for glTF only (USD time samples and the FBX keys written are linear).
+    target : {"spec", "blender"}
+        Who plays the file: the played errors are those of slerp (``"spec"``: glTF engines
+        and USD; for FBX, whose rotations are Euler curves, the ``euler`` channel rebuild) or
+        of nlerp (``"blender"``, its glTF and FBX importers alike) for linear keys. The file is
+        the same.
 
     Returns
     -------
     dict
-        JSON-ready: ``export`` (path), ``export_format``, ``interpolation``, ``n_keys``,
-        ``span`` (first and last file frame), ``duration_s``, and the error of what is played
-        against the original frames: ``played_position_max_cm``, ``played_position_mean_cm``
-        (for ``linear``, keyposes' slerp-rebuild errors; for FBX, whose rotations are Euler
-        curves, the errors of keyposes' ``linear`` channel rebuild, which is what FBX plays,
-        and ``fbx_vs_slerp_max_cm``, the largest distance between that and the slerp rebuild).
+        JSON-ready: ``export`` (path), ``export_format``, ``interpolation``, ``target``,
+        ``played_rebuild`` (``slerp``/``nlerp``/``euler``/``cubic``), ``n_keys``,
+        ``stored_floats`` (the key times and the animated values the file holds: ``n_keys x (1 +
+        values per key)``, three values per component for cubic; for FBX, whose curves each
+        hold their own key times, ``2 x n_keys x curves``), ``span`` (first and last file
+        frame), ``duration_s``, and the error of what the target plays against the original
+        frames: ``played_position_max_cm``, ``played_position_mean_cm`` (for ``linear``,
+        keyposes' slerp-, nlerp- or, for FBX, euler-rebuild errors); for FBX
+        ``fbx_vs_slerp_max_cm``, the largest distance between FBX's Euler playback and the
+        slerp rebuild; ``warning``: :data:`BLENDER_CUBIC` for cubic keys meant for Blender, else
+        absent.
 
     Raises
     ------
@@ -220,19 +264,19 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
     OutputError
         The target is the input file, or cannot be written (nothing is left behind).
     """
-    path = check_export(motion, path, interpolation=interpolation)
+    path = check_export(motion, path, interpolation=interpolation, target=target)
     suffix = path.suffix.lower()
     is_usd = suffix.startswith(".usd")
     poses: KeyPoses | MarkerKeys = marker_keys(motion, keys) if motion.skeleton is None else key_poses(motion, keys)
-    meta = _meta(motion, poses.keys, interpolation)
-    played: np.ndarray | None = None
+    meta = _meta(motion, poses.keys, interpolation, target)
+    euler: np.ndarray | None = None
     if suffix == ".fbx":
-        from keyposes.exporters._fbx import euler_played_positions, fbx_bytes
+        from keyposes.exporters._fbx import curve_count, euler_played_positions, fbx_bytes
 
         assert isinstance(poses, KeyPoses)
         meta["written_in"] = "centimetres"
         data = fbx_bytes(motion, poses, meta=meta)
-        played = euler_played_positions(motion, poses)
+        euler = euler_played_positions(motion, poses)
     elif is_usd:
         from keyposes.exporters._usd import usd_bytes
 
@@ -246,17 +290,31 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
             gltf = skeleton_gltf(poses, interpolation=interpolation, meta=meta)
         data = gltf_bytes(gltf, suffix)
     atomic_write_bytes(path, data, protect=(motion.source,))
-    slerp = played_positions(poses, interpolation)
-    err = np.linalg.norm((slerp if played is None else played) - _original_cm(poses), axis=-1)
-    extra = {} if played is None else {"fbx_vs_slerp_max_cm": float(np.nanmax(np.linalg.norm(played - slerp, axis=-1)))}
-    return {
+    from keyposes.storage import stored_floats
+
+    quaternion = played_positions(poses, interpolation, target=target)
+    played = euler if euler is not None and target == "spec" else quaternion
+    err = np.linalg.norm(played - _original_cm(poses), axis=-1)
+    floats = stored_floats(len(poses.keys), poses.values_per_key, interpolation)
+    extra = {}
+    if euler is not None:
+        slerp = quaternion if target == "spec" else played_positions(poses, interpolation)
+        extra = {"fbx_vs_slerp_max_cm": float(np.nanmax(np.linalg.norm(euler - slerp, axis=-1)))}
+        floats = 2 * len(poses.keys) * curve_count(motion, poses)  # type: ignore[arg-type]
+    fields = {
         "export": str(path),
         "export_format": suffix[1:],
         "interpolation": interpolation,
+        "target": target,
+        "played_rebuild": "cubic" if interpolation == "cubic" else rebuild_for(target, suffix),
         "n_keys": int(len(poses.keys)),
+        "stored_floats": floats,
         "span": [int(poses.keys[0]), int(poses.keys[-1])],
         "duration_s": float(poses.times[-1]),
         "played_position_max_cm": float(np.nanmax(err)),
         "played_position_mean_cm": float(np.nanmean(err)),
         **extra,
     }
+    if target == "blender" and interpolation == "cubic":
+        fields["warning"] = BLENDER_CUBIC
+    return fields

@@ -44,7 +44,8 @@ from keyposes.motion import ROTATION_CHANNELS, Motion
 from keyposes.reconstruction import interpolate
 from keyposes.rotations import _complete_order
 
-__all__ = ["KTIME_PER_SECOND", "FBX_ROTATION_ORDERS", "euler_played_positions", "fbx_bytes", "fbx_euler_keys"]
+__all__ = ["KTIME_PER_SECOND", "FBX_ROTATION_ORDERS", "curve_count", "euler_played_positions", "fbx_bytes",
+           "fbx_euler_keys"]
 
 #: FBX time ticks per second (FBX 7.x).
 KTIME_PER_SECOND = 46_186_158_000
@@ -100,6 +101,14 @@ def fbx_euler_keys(motion: Motion, kp: KeyPoses) -> tuple[list[list[tuple[int, n
         curves.append([(_AXES.index(c[0]), U[rows, starts[j] + i])
                        for i, c in enumerate(skel.channels[j]) if c in ROTATION_CHANNELS])
     return curves, U
+
+
+def curve_count(motion: Motion, kp: KeyPoses) -> int:
+    """How many ``AnimationCurve`` records the file holds: one per rotation channel of the file,
+    three per translating joint (each with its own ``KeyTime`` and ``KeyValueFloat`` arrays)."""
+    skel = motion.skeleton
+    assert skel is not None
+    return sum(len(skel.rotation_order(j)) for j in range(skel.n_joints)) + 3 * int(np.count_nonzero(kp.translates))
 
 
 def euler_played_positions(motion: Motion, kp: KeyPoses) -> np.ndarray:

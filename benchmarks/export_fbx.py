@@ -19,10 +19,12 @@ and frames of the span, in cm:
   turns the Euler curves into quaternion curves keyed at the keys and blends them linearly);
   ``at keys``: the same at the keys only; ``keys/curve`` says whether every F-curve has
   exactly one keyframe per key;
-* ``greedy lin``: the keys and FBX error of ``--method greedy --rebuild linear --max-error E``,
-  a count search measured on the channel rebuild, so within E where the FBX is played.
+* ``optimal euler``: the keys and FBX error of ``--method optimal --rebuild euler --max-error E``
+  (the default rebuild of an FBX export): keys budgeted on the channel rebuild (a count search),
+  so within E where the FBX is played.
 
 The machine is shared (2 cores, other jobs running); no times are reported.
+The first columns' keys are chosen with ``--rebuild slerp`` (the glTF default).
 """
 
 from __future__ import annotations
@@ -61,14 +63,14 @@ def main(argv=None) -> int:
         "cm, largest over joints and frames of the span (T-pose left out); keys: optimal --max-error E",
         "",
         f"{'clip':34s} {'E':>3s} {'keys':>5s} {'slerp':>6s} {'FBX':>7s} {'FBX-slerp':>9s} {'ufbx':>7s} "
-        f"{'Blender':>7s} {'at keys':>7s} {'keys/curve':>10s}   greedy lin: keys, FBX",
+        f"{'Blender':>7s} {'at keys':>7s} {'keys/curve':>10s}   optimal euler: keys, FBX",
         "-" * 126,
     ]
-    gaps, over = [], 0
+    gaps, over, euler_over = [], 0, 0
     for f in files:
         motion = kp.read(f)
         for budget in BUDGETS:
-            ex = kp.extract(motion, kp.Settings(method="optimal", budget=kp.Budget(max_error=budget)))
+            ex = kp.extract(motion, kp.Settings(method="optimal", rebuild="slerp", budget=kp.Budget(max_error=budget)))
             keys = np.asarray(ex.keys)
             poses = key_poses(motion, keys)
             rows = poses.key_rows
@@ -93,19 +95,20 @@ def main(argv=None) -> int:
             ufbx_gap = np.linalg.norm(ufbx_cm - euler, axis=-1).max()
             blender_err = np.linalg.norm(blender - orig, axis=-1)
             ok = "yes" if counts == {len(keys)} else f"NO {sorted(counts)}"
-            greedy = kp.extract(motion, kp.Settings(method="greedy", rebuild="linear",
+            euler_ex = kp.extract(motion, kp.Settings(method="optimal", rebuild="euler",
                                                     budget=kp.Budget(max_error=budget)))
-            g_keys = np.asarray(greedy.keys)
+            g_keys = np.asarray(euler_ex.keys)
             g_max = np.linalg.norm(euler_played_positions(motion, key_poses(motion, g_keys))
                                    - orig[: int(g_keys[-1] - g_keys[0] + 1)], axis=-1).max() \
                 if g_keys[0] == keys[0] else float("nan")
+            euler_over += g_max > budget
             lines.append(f"{f.name[:34]:34s} {budget:3g} {len(keys):5d} {slerp_max:6.3f} {fbx_max:7.3f} {gap:9.3f} "
                          f"{ufbx_gap:7.4f} {blender_err.max():7.3f} {blender_err[rows].max():7.4f} {ok:>10s}   "
                          f"{len(g_keys):4d}, {g_max:6.3f}")
             print(lines[-1], flush=True)
     lines += ["-" * 126,
               f"FBX over its budget in {over} of {len(gaps)} rows; FBX-slerp gap: median {np.median(gaps):.3f} cm, "
-              f"largest {max(gaps):.3f} cm"]
+              f"largest {max(gaps):.3f} cm; keys chosen on the euler rebuild: FBX over its budget in {euler_over} rows"]
     text = "\n".join(lines) + "\n"
     (HERE / "results" / "export_fbx.txt").write_text(text)
     print(lines[-1])

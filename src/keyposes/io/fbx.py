@@ -19,6 +19,7 @@ are in ``meta["axes"]``).
 from __future__ import annotations
 
 import atexit
+import contextlib
 import math
 import os
 import warnings
@@ -30,11 +31,11 @@ import numpy as np
 from keyposes.errors import FormatError, MissingExtraError
 from keyposes.io import _fbx_container as container
 from keyposes.io import _fbx_pose as pose
-from keyposes.io._fbx_engine import EngineCrash, EngineProcess, engine_available
+from keyposes.io._fbx_engine import EngineCrash, EngineProcess, Refused, engine_available
 from keyposes.io._text import require_regular_file
 from keyposes.motion import Motion, Skeleton
 
-__all__ = ["read_fbx", "fbx_takes", "fbx_settings", "fbx_key_times", "FBXSettings", "FBXScaleWarning",
+__all__ = ["read_fbx", "fbx_takes", "fbx_settings", "fbx_key_times", "warm_up", "FBXSettings", "FBXScaleWarning",
            "FBX_TICKS_PER_SECOND"]
 
 FBX_TICKS_PER_SECOND = 46186158000
@@ -216,6 +217,14 @@ def fbx_settings(path) -> FBXSettings:
         raise FormatError(str(exc), path=str(path)) from None
 
 
+def warm_up() -> None:
+    """Start the compiled reader's child process now, if the extra is installed (for a process
+    that will read many FBX files and should not charge the start to the first one)."""
+    if engine_available():
+        with contextlib.suppress(EngineCrash, RuntimeError):  # the first read starts it again, says why
+            _engine.warm_up()
+
+
 def _require_engine() -> None:
     if not engine_available():
         raise MissingExtraError("reading FBX needs the ufbx reader (the pufbx package)", extra="fbx")
@@ -228,6 +237,8 @@ def _scene(path: Path, take: str | None, fps: float) -> dict:
     except EngineCrash as exc:
         raise FormatError(f"{exc}; the file is malformed in a way keyposes' own checks did not catch",
                           path=str(path)) from None
+    except Refused as exc:
+        raise FormatError(str(exc), path=str(path)) from None
     except RuntimeError as exc:
         message = str(exc).splitlines()[0] if str(exc) else "unknown error"
         raise FormatError(f"ufbx cannot read it: {message}", path=str(path)) from None

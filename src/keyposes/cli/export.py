@@ -37,7 +37,7 @@ def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
                         "or blender (its glTF and FBX importers play quaternion keys as nlerp): chooses the default "
                         "--rebuild (for an .fbx and spec: euler, as FBX plays its Euler curves), so that the errors "
                         "and a --max-error budget hold where the keys are played")
-    # None: not given, resolved from --target by resolve_rebuild
+    # None: not given, resolved from --target by resolve_rebuild (or _options.settings)
     p.set_defaults(rebuild=None)
 
 

@@ -35,9 +35,9 @@ import numpy as np
 
 from keyposes.clip import Clip
 from keyposes.selection.optimal import _cubic_kernels as kern
-from keyposes.selection.optimal.position_cost import PositionModel, position_model
+from keyposes.selection.optimal.position_cost import PositionModel, _check_budget, position_model
 
-__all__ = ["FewestCubicKeys", "brute_force", "cubic_keys_error", "cubic_positions", "fewest_cubic_keys"]
+__all__ = ["FewestCubicKeys", "cubic_keys_error", "cubic_positions", "fewest_cubic_keys"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,7 +94,7 @@ def cubic_positions(clip: Clip | PositionModel, keys) -> np.ndarray:
 def cubic_keys_error(clip: Clip | PositionModel, keys, *, weights=None) -> float:
     """The worst weighted joint error (cm) of the cubic rebuild from ``keys`` (clip rows)."""
     model = _model(clip, weights)
-    return float(kern.keys_cost(*_arrays(model), np.asarray(keys, dtype=np.int64),
+    return float(kern.keys_cost(_arrays(model), np.asarray(keys, dtype=np.int64),
                                 kern.workspace(model.n_joints)))
 
 
@@ -117,8 +117,6 @@ def fewest_cubic_keys(clip: Clip | PositionModel, max_error: float, *, weights=N
     -------
     FewestCubicKeys
     """
-    from keyposes.selection.optimal.positions import _check_budget
-
     budget = _check_budget(max_error)
     model = _model(clip, weights)
     n = model.n_frames
@@ -130,23 +128,9 @@ def fewest_cubic_keys(clip: Clip | PositionModel, max_error: float, *, weights=N
         if isinstance(max_segment, bool) or int(max_segment) != max_segment or max_segment < 1:
             raise ValueError(f"max_segment must be a positive whole number of frames, got {max_segment!r}")
         max_seg = min(int(max_segment), n - 1)
-    parent, costed, uncut = kern.bfs(*_arrays(model), budget, max_seg, kern.workspace(model.n_joints))
+    parent, costed, uncut = kern.bfs(_arrays(model), budget, max_seg, kern.workspace(model.n_joints))
     keys = [n - 1]
     while keys[-1] != 0:
         keys.append(int(parent[keys[-1]]))
     k = np.array(keys[::-1], dtype=np.int64)
     return FewestCubicKeys(k, budget, cubic_keys_error(model, k), bool(uncut), int(costed))
-
-
-def brute_force(clip: Clip | PositionModel, max_error: float, *, weights=None) -> np.ndarray:
-    """The fewest cubic keys by trying every key set, smallest first (tiny clips only)."""
-    import itertools
-
-    model = _model(clip, weights)
-    n = model.n_frames
-    for n_keys in range(2, n + 1):
-        for inner in itertools.combinations(range(1, n - 1), n_keys - 2):
-            keys = np.array((0, *inner, n - 1), dtype=np.int64)
-            if cubic_keys_error(model, keys) <= max_error:
-                return keys
-    raise AssertionError("every frame a key always meets the budget")

@@ -94,7 +94,7 @@ def test_find_inputs_lists_every_path_passed_over_with_its_reason(hostile):
         "dangling.bvh": "a dangling symlink",
         "folder.bvh": "a directory, not a regular file",
         "pipe.bvh": "a named pipe, not a regular file",
-        "notes.txt": "unsupported suffix '.txt'; batch reads .bvh, .c3d, .amc",
+        "notes.txt": "unsupported suffix '.txt'; batch reads .bvh, .c3d, .fbx, .amc",
         "walk.rebuilt.bvh": "a keyposes output (rebuilt clip), not an input",
     }
 

@@ -181,7 +181,7 @@ def test_truncated_allowed_warns_and_reads(tmp_path):
 
 def test_unknown_suffix_and_length_unit_override(tmp_path):
     with pytest.raises(FormatError, match="unknown file type"):
-        read(tmp_path / "x.fbx")
+        read(tmp_path / "x.xyz")
     path = write_text(tmp_path, TINY)
     assert read(path, length_unit="m").cm_per_unit == 100.0
     m = read(path, length_unit=2.54)

@@ -196,12 +196,13 @@ def selector_options(args: argparse.Namespace) -> dict[str, Any]:
 def settings(args: argparse.Namespace, **changes: Any) -> Settings:
     """The :class:`Settings` of an ``extract``-like command (checked before any file is read).
     ``--rebuild`` not given where ``--target`` is (``export``, ``extract --export``): the rebuild
-    the target plays (nlerp for Blender)."""
+    the target plays (nlerp for Blender, euler for an FBX elsewhere)."""
     rebuild = args.rebuild
     if rebuild is None:
         from keyposes.exporters import rebuild_for
 
-        rebuild = rebuild_for(getattr(args, "target", "spec"))
+        out = getattr(args, "export", None)
+        rebuild = rebuild_for(getattr(args, "target", "spec"), Path(out).suffix if out else "")
     values: dict[str, Any] = dict(
         method=getattr(args, "method", Settings.method), embedding=getattr(args, "embedding", Settings.embedding),
         features=args.features, budget=budget(args), rebuild=rebuild,

@@ -1,4 +1,4 @@
-"""``keyposes export``: the key poses of one clip as keys in a glTF 2.0 or USD file.
+"""``keyposes export``: the key poses of one clip as keys in a glTF 2.0, USD or FBX file.
 
 The same extract options pick the keys (``--method``, ``--keys``/``--rate``/``--max-error``,
 ...); ``keyposes extract ... --export OUT`` does the same in one run with the other outputs.
@@ -7,6 +7,7 @@ The same extract options pick the keys (``--method``, ``--keys``/``--rate``/``--
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from keyposes.cli import _options as o
 from keyposes.exporters import EXPORT_SUFFIXES, INTERPOLATIONS, TARGETS, check_export, export, rebuild_for
@@ -33,20 +34,23 @@ def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
                         "a cm --max-error are then those of cubic keys: with --method optimal, the fewest cubic keys)")
     p.add_argument("--target", choices=TARGETS, default="spec",
                    help="who plays the file: spec (an engine that follows the glTF specification: slerp; default) "
-                        "or blender (its glTF importer plays quaternion keys as nlerp): chooses the default "
-                        "--rebuild, so that the errors and a --max-error budget hold where the keys are played")
+                        "or blender (its glTF and FBX importers play quaternion keys as nlerp): chooses the default "
+                        "--rebuild (for an .fbx and spec: euler, as FBX plays its Euler curves), so that the errors "
+                        "and a --max-error budget hold where the keys are played")
     # None: not given, resolved from --target by resolve_rebuild (or _options.settings)
     p.set_defaults(rebuild=None)
 
 
 def resolve_rebuild(args: argparse.Namespace) -> None:
-    """``args.rebuild`` from ``--target`` where ``--rebuild`` was not given (nlerp for Blender)."""
+    """``args.rebuild`` from ``--target`` and the export's type where ``--rebuild`` was not given
+    (nlerp for Blender, euler for an FBX elsewhere, slerp else)."""
     if getattr(args, "rebuild", "slerp") is None:
-        args.rebuild = rebuild_for(getattr(args, "target", "spec"))
+        out = getattr(args, "export", None)
+        args.rebuild = rebuild_for(getattr(args, "target", "spec"), Path(out).suffix if out else "")
 
 
 def add(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("export", help="the key poses of one clip as keys in glTF 2.0 (.glb/.gltf) or USD")
+    p = sub.add_parser("export", help="the key poses of one clip as keys in glTF 2.0 (.glb/.gltf), USD or FBX")
     p.add_argument("file", metavar="FILE", help=o.FILE_HELP)
     o.add_extract_options(p)
     add_export_options(p, required=True)
@@ -61,10 +65,23 @@ def check(motion: Motion, args: argparse.Namespace) -> None:
 
 
 def write(motion: Motion, keys, args: argparse.Namespace) -> dict:
-    """Write the export for ``keys`` (file frame numbers); the fields to report."""
+    """Write the export for ``keys`` (file frame numbers); the fields to report.
+
+    An FBX plays its Euler curves (keyposes' euler rebuild): where that is over a
+    ``--max-error`` budget on the largest joint error (keys chosen with another ``--rebuild``),
+    a one-line warning says so and how to choose keys that hold in FBX.
+    """
     fields = export(motion, keys, args.export, interpolation=args.interpolation, target=args.target)
     if "warning" in fields:
         o.say(f"keyposes: warning: {fields['export']}: {fields['warning']}")
+    budget = getattr(args, "max_error", None)
+    if (fields["export_format"] == "fbx" and budget is not None
+            and getattr(args, "error_measure", "position_max_cm") == "position_max_cm"
+            and fields["played_position_max_cm"] > budget * (1 + 1e-9)):
+        o.say(f"keyposes: warning: {fields['export']}: FBX plays each Euler curve on its own: "
+              f"{fields['played_position_max_cm']:.4g} cm max, over the {budget:g} cm budget the keys were "
+              f"chosen for (--rebuild {args.rebuild}); choose them with --rebuild euler (the default for .fbx) "
+              "for FBX")
     return fields
 
 

@@ -1,4 +1,4 @@
-"""Export key poses as keys: glTF 2.0 (``.glb``, ``.gltf``) and USD (``.usda``, ``.usdc``, ``.usdz``).
+"""Export key poses as keys: glTF 2.0 (``.glb``, ``.gltf``), USD (``.usda``, ``.usdc``, ``.usdz``) and FBX.
 
 ::
 
@@ -17,10 +17,13 @@ slerped, translations lerped) in an engine that follows the glTF specification
 importer makes one F-curve per quaternion component), so the centimetre errors keyposes
 reports for the matching ``--rebuild`` are the errors the target shows; ``"cubic"`` (glTF
 only) writes ``CUBICSPLINE`` samplers with tangents fitted by least squares to the frames
-between the keys. See ``docs/export.md``.
+between the keys. FBX (``.fbx``, binary 7.4, written by keyposes itself) has Euler curves
+only: it plays keyposes' ``euler`` (channel) rebuild (``target="spec"``; Blender's FBX importer
+turns the curves into quaternion keys, nlerp), and the export reports that error and its gap
+to the slerp rebuild. See ``docs/export.md``.
 
 The optional dependencies (``pip install 'keyposes[export]'``) are imported only here, when a
-file is written.
+file is written; FBX needs none.
 """
 
 from __future__ import annotations
@@ -49,14 +52,21 @@ BLENDER_CUBIC = ("Blender's glTF importer cannot play cubic keys as written: it 
                  "the fitted handles itself")
 
 
-def rebuild_for(target: str) -> str:
-    """The rebuild a target plays linear keys with: ``"nlerp"`` for Blender, ``"slerp"`` else."""
+def rebuild_for(target: str, suffix: str = "") -> str:
+    """The rebuild a target plays linear keys with.
+
+    ``"nlerp"`` for Blender (its glTF and FBX importers both make quaternion F-curves),
+    ``"euler"`` for an FBX (``suffix=".fbx"``) elsewhere (FBX has Euler curves only, each
+    interpolated on its own), ``"slerp"`` else.
+    """
     if target not in TARGETS:
         raise SettingsError(f"unknown target {target!r}; choose one of {', '.join(TARGETS)}")
-    return "nlerp" if target == "blender" else "slerp"
+    if target == "blender":
+        return "nlerp"
+    return "euler" if str(suffix).lower() == ".fbx" else "slerp"
 
 
-EXPORT_SUFFIXES = (".glb", ".gltf", ".usda", ".usdc", ".usdz")
+EXPORT_SUFFIXES = (".glb", ".gltf", ".usda", ".usdc", ".usdz", ".fbx")
 _NEEDS = {".glb": ("pygltflib", "pygltflib"), ".gltf": ("pygltflib", "pygltflib"),
           ".usda": ("pxr", "usd-core"), ".usdc": ("pxr", "usd-core"), ".usdz": ("pxr", "usd-core")}
 
@@ -170,10 +180,10 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear", target:
     Examples
     --------
     >>> import keyposes as kp
-    >>> check_export(kp.read(kp.sample_path()), "walk.fbx")  # doctest: +ELLIPSIS
+    >>> check_export(kp.read(kp.sample_path()), "walk.abc")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    keyposes.errors.SettingsError: walk.fbx: unknown export type '.fbx'; expected one of .glb, ...
+    keyposes.errors.SettingsError: walk.abc: unknown export type '.abc'; expected one of .glb, ...
     """
     path = Path(os.fspath(path))
     suffix = path.suffix.lower()
@@ -197,8 +207,18 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear", target:
         raise SettingsError(
             f"{path}: USD time samples are interpolated linearly only: use --interpolation linear, or a .glb for cubic"
         )
+    if suffix == ".fbx" and motion.skeleton is None:
+        raise SettingsError(
+            f"{path}: FBX export writes a skeleton of limb nodes and this clip has none (marker data): "
+            "export it as .glb or .gltf"
+        )
+    if suffix == ".fbx" and interpolation == "cubic":
+        raise SettingsError(
+            f"{path}: FBX export writes linear keys only: use --interpolation linear, or a .glb for cubic"
+        )
     check_writable(path, protect=(motion.source,))
-    _require(*_NEEDS[suffix], path)
+    if suffix in _NEEDS:
+        _require(*_NEEDS[suffix], path)
     return path
 
 
@@ -215,30 +235,36 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear", target:
         File frame indices, sorted, unique, at least two; the export spans ``keys[0] ..
         keys[-1]``.
     path : str or path-like
-        ``.glb``, ``.gltf``, ``.usda``, ``.usdc`` or ``.usdz``. Written atomically; never the
-        file the clip was read from.
+        ``.glb``, ``.gltf``, ``.usda``, ``.usdc``, ``.usdz`` or ``.fbx``. Written atomically;
+        never the file the clip was read from.
     interpolation : {"linear", "cubic"}
-        ``"cubic"`` for glTF only (USD time samples interpolate linearly).
+        ``"cubic"`` for glTF only (USD time samples and the FBX keys written are linear).
     target : {"spec", "blender"}
         Who plays the file: the played errors are those of slerp (``"spec"``: glTF engines
-        and USD) or of nlerp (``"blender"``) for linear keys. The file is the same.
+        and USD; for FBX, whose rotations are Euler curves, the ``euler`` channel rebuild) or
+        of nlerp (``"blender"``, its glTF and FBX importers alike) for linear keys. The file is
+        the same.
 
     Returns
     -------
     dict
         JSON-ready: ``export`` (path), ``export_format``, ``interpolation``, ``target``,
-        ``played_rebuild`` (``slerp``/``nlerp``/``cubic``), ``n_keys``, ``stored_floats`` (the
-        key times and the animated values the samplers hold: ``n_keys x (1 + values per key)``,
-        three values per component for cubic), ``span`` (first and last file frame),
-        ``duration_s``, and the error of what the target plays against the original frames:
-        ``played_position_max_cm``, ``played_position_mean_cm`` (for ``linear``, keyposes'
-        slerp- or nlerp-rebuild errors); ``warning``: :data:`BLENDER_CUBIC` for cubic keys
-        meant for Blender, else absent.
+        ``played_rebuild`` (``slerp``/``nlerp``/``euler``/``cubic``), ``n_keys``,
+        ``stored_floats`` (the key times and the animated values the file holds: ``n_keys x (1 +
+        values per key)``, three values per component for cubic; for FBX, whose curves each
+        hold their own key times, ``2 x n_keys x curves``), ``span`` (first and last file
+        frame), ``duration_s``, and the error of what the target plays against the original
+        frames: ``played_position_max_cm``, ``played_position_mean_cm`` (for ``linear``,
+        keyposes' slerp-, nlerp- or, for FBX, euler-rebuild errors); for FBX
+        ``fbx_vs_slerp_max_cm``, the largest distance between FBX's Euler playback and the
+        slerp rebuild; ``warning``: :data:`BLENDER_CUBIC` for cubic keys meant for Blender, else
+        absent.
 
     Raises
     ------
     SettingsError
-        Unknown suffix, marker data for USD, cubic for USD, bad keys or interpolation (exit 2).
+        Unknown suffix, marker data for USD or FBX, cubic for USD or FBX, bad keys or
+        interpolation (exit 2).
     MissingExtraError
         pygltflib or usd-core is not installed (names the extra).
     OutputError
@@ -254,7 +280,15 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear", target:
     meta = _meta(motion, poses.keys, interpolation, target)
     if turned_from is not None:
         meta["turned_to_y_up_from"] = turned_from
-    if is_usd:
+    euler: np.ndarray | None = None
+    if suffix == ".fbx":
+        from keyposes.exporters._fbx import curve_count, euler_played_positions, fbx_bytes
+
+        assert isinstance(poses, KeyPoses)
+        meta["written_in"] = "centimetres"
+        data = fbx_bytes(motion, poses, meta=meta)
+        euler = euler_played_positions(motion, poses)
+    elif is_usd:
         from keyposes.exporters._usd import usd_bytes
 
         data = usd_bytes(poses, suffix=suffix, meta=meta)  # type: ignore[arg-type]
@@ -269,19 +303,28 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear", target:
     atomic_write_bytes(path, data, protect=(motion.source,))
     from keyposes.storage import stored_floats
 
-    err = np.linalg.norm(played_positions(poses, interpolation, target=target) - _original_cm(poses), axis=-1)
+    quaternion = played_positions(poses, interpolation, target=target)
+    played = euler if euler is not None and target == "spec" else quaternion
+    err = np.linalg.norm(played - _original_cm(poses), axis=-1)
+    floats = stored_floats(len(poses.keys), poses.values_per_key, interpolation)
+    extra = {}
+    if euler is not None:
+        slerp = quaternion if target == "spec" else played_positions(poses, interpolation)
+        extra = {"fbx_vs_slerp_max_cm": float(np.nanmax(np.linalg.norm(euler - slerp, axis=-1)))}
+        floats = 2 * len(poses.keys) * curve_count(motion, poses)  # type: ignore[arg-type]
     fields = {
         "export": str(path),
         "export_format": suffix[1:],
         "interpolation": interpolation,
         "target": target,
-        "played_rebuild": "cubic" if interpolation == "cubic" else rebuild_for(target),
+        "played_rebuild": "cubic" if interpolation == "cubic" else rebuild_for(target, suffix),
         "n_keys": int(len(poses.keys)),
-        "stored_floats": stored_floats(len(poses.keys), poses.values_per_key, interpolation),
+        "stored_floats": floats,
         "span": [int(poses.keys[0]), int(poses.keys[-1])],
         "duration_s": float(poses.times[-1]),
         "played_position_max_cm": float(np.nanmax(err)),
         "played_position_mean_cm": float(np.nanmean(err)),
+        **extra,
     }
     if target == "blender" and interpolation == "cubic":
         fields["warning"] = BLENDER_CUBIC

@@ -44,3 +44,28 @@ def sample_clip(sample_motion):
     from keyposes.features import make_clip
 
     return make_clip(sample_motion)
+
+
+@pytest.fixture(scope="session")
+def blender_addon(tmp_path_factory):
+    """The Blender extension built by ``tools/build_blender_addon.py``, installed into a
+    throw-away extension repository and enabled (once per session: Blender keeps one copy of an
+    extension); removed afterwards. Needs ``bpy`` (the Blender venv of ``.ci/run``)."""
+    bpy = pytest.importorskip("bpy")
+    import sys
+
+    sys.path.insert(0, str(REPO / "tools"))
+    import build_blender_addon
+
+    zip_path = build_blender_addon.build(tmp_path_factory.mktemp("dist") / "keyposes_reduce.zip")
+    repo_dir = tmp_path_factory.mktemp("extensions")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.preferences.extension_repo_add(name="keyposes_test", type="LOCAL", custom_directory=str(repo_dir),
+                                           use_custom_directory=True)
+    repos = bpy.context.preferences.extensions.repos
+    module = next(r.module for r in repos if r.name == "keyposes_test")
+    bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo=module, enable_on_install=True)
+    assert hasattr(bpy.ops.keyposes, "reduce_to_key_poses") and hasattr(bpy.ops.keyposes, "import_key_poses")
+    yield module
+    index = next(i for i, r in enumerate(bpy.context.preferences.extensions.repos) if r.name == "keyposes_test")
+    bpy.ops.preferences.extension_repo_remove(index=index, remove_files=True)

@@ -17,7 +17,6 @@ pytestmark = pytest.mark.blender
 sys.path.insert(0, str(REPO / "tools"))
 
 import blender_eval as be  # noqa: E402
-import build_blender_addon  # noqa: E402
 
 import keyposes  # noqa: E402
 from keyposes import Budget, Settings, extract, inputs_for, make_clip, select  # noqa: E402
@@ -27,21 +26,10 @@ from keyposes.selection.budget import fewest_keys  # noqa: E402
 CLIP = REPO / "src" / "keyposes" / "data" / "02_01_walk.bvh"
 
 
-@pytest.fixture(scope="module")
-def addon(tmp_path_factory):
-    """The extension installed into a throw-away repository, removed afterwards."""
-    zip_path = build_blender_addon.build(tmp_path_factory.mktemp("dist") / "keyposes_reduce.zip")
-    repo_dir = tmp_path_factory.mktemp("extensions")
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.ops.preferences.extension_repo_add(name="keyposes_test", type="LOCAL", custom_directory=str(repo_dir),
-                                           use_custom_directory=True)
-    repos = bpy.context.preferences.extensions.repos
-    module = next(r.module for r in repos if r.name == "keyposes_test")
-    bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo=module, enable_on_install=True)
-    assert hasattr(bpy.ops.keyposes, "reduce_to_key_poses")
-    yield module
-    index = next(i for i, r in enumerate(bpy.context.preferences.extensions.repos) if r.name == "keyposes_test")
-    bpy.ops.preferences.extension_repo_remove(index=index, remove_files=True)
+@pytest.fixture()
+def addon(blender_addon):
+    """The extension, installed once per session (``tests/conftest.py``)."""
+    return blender_addon
 
 
 @pytest.fixture()

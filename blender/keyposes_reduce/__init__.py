@@ -16,6 +16,7 @@ import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from . import reduce
+from .import_keys import KEYPOSES_OT_import, menu_import
 
 _METHOD_ITEMS = [
     ("optimal", "Optimal", "Fewest squared joint-position error of the linear rebuild (exact dynamic programme)"),
@@ -240,6 +241,7 @@ class KEYPOSES_PT_panel(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         layout.operator(KEYPOSES_OT_reduce.bl_idname)
+        layout.operator(KEYPOSES_OT_import.bl_idname)
         obj = context.active_object
         action = obj.animation_data.action if obj and obj.animation_data else None
         info = action.get("keyposes") if action else None
@@ -248,14 +250,16 @@ class KEYPOSES_PT_panel(bpy.types.Panel):
             layout.label(text=f"max error {info['error_cm']:.2f} cm (played {info['played_error_cm']:.2f} cm)")
 
 
-_CLASSES = (KEYPOSES_OT_reduce, KEYPOSES_PT_panel)
+_CLASSES = (KEYPOSES_OT_reduce, KEYPOSES_OT_import, KEYPOSES_PT_panel)
 
 
 def register():
     for cls in _CLASSES:
         bpy.utils.register_class(cls)
+    bpy.types.TOPBAR_MT_file_import.append(menu_import)
 
 
 def unregister():
+    bpy.types.TOPBAR_MT_file_import.remove(menu_import)
     for cls in reversed(_CLASSES):
         bpy.utils.unregister_class(cls)

@@ -30,6 +30,9 @@ def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
     p.add_argument("--interpolation", choices=INTERPOLATIONS, default="linear",
                    help="between keys: linear (slerp: plays exactly the rebuild keyposes measures; default) or "
                         "cubic (glTF CUBICSPLINE, tangents fitted to the frames between keys)")
+    p.add_argument("--usd-end-joints", action="store_true",
+                   help="USD: also write a leaf joint <joint>_end per End Site (importers make bones and "
+                        "F-curves of them; default: the file's joints only)")
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -49,7 +52,8 @@ def check(motion: Motion, args: argparse.Namespace) -> None:
 
 def write(motion: Motion, keys, args: argparse.Namespace) -> dict:
     """Write the export for ``keys`` (file frame numbers); the fields to report."""
-    return export(motion, keys, args.export, interpolation=args.interpolation)
+    return export(motion, keys, args.export, interpolation=args.interpolation,
+                  usd_end_joints=getattr(args, "usd_end_joints", False))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -172,7 +172,7 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear") -> Path
     return path
 
 
-def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict:
+def export(motion: Motion, keys, path, *, interpolation: str = "linear", usd_end_joints: bool = False) -> dict:
     """Write the key poses of ``motion`` to ``path``, format chosen by the suffix.
 
     Parameters
@@ -187,6 +187,11 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
         file the clip was read from.
     interpolation : {"linear", "cubic"}
         ``"cubic"`` for glTF only (USD time samples interpolate linearly).
+    usd_end_joints : bool
+        USD only: also write a leaf joint ``<joint>_end`` per ``End Site``. By default the
+        skeleton holds the file's joints only, so an importer makes a bone and an F-curve
+        only for what the file has (glTF always has the end nodes: they give the last
+        bones their length).
 
     Returns
     -------
@@ -213,7 +218,7 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear") -> dict
     if is_usd:
         from keyposes.exporters._usd import usd_bytes
 
-        data = usd_bytes(poses, suffix=suffix, meta=meta)  # type: ignore[arg-type]
+        data = usd_bytes(poses, suffix=suffix, meta=meta, end_joints=usd_end_joints)  # type: ignore[arg-type]
     else:
         from keyposes.exporters._gltf import gltf_bytes, markers_gltf, skeleton_gltf
 

@@ -31,8 +31,13 @@ def _matrix(translation) -> object:
     return m
 
 
-def usd_stage(kp: KeyPoses, *, meta: dict):
-    """An in-memory :class:`pxr.Usd.Stage` with the skeleton and the key-pose animation."""
+def usd_stage(kp: KeyPoses, *, meta: dict, end_joints: bool = False):
+    """An in-memory :class:`pxr.Usd.Stage` with the skeleton and the key-pose animation.
+
+    ``end_joints``: also write a leaf joint per ``End Site`` (``<joint>_end``), which importers
+    turn into bones and F-curves of their own (Blender: 38 bones and 380 F-curves on a CMU clip
+    instead of 31 and 310). By default the skeleton holds the file's joints only.
+    """
     from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
     stage = Usd.Stage.CreateInMemory()
@@ -59,16 +64,17 @@ def usd_stage(kp: KeyPoses, *, meta: dict):
     for j in range(n):
         p = kp.parents[j]
         paths.append(tokens[j] if p < 0 else f"{paths[p]}/{tokens[j]}")
-    end_tokens = safe_names([f"{tokens[j]}_end" for j, _ in kp.end_sites], identifier=True)
-    all_paths = paths + [f"{paths[j]}/{t}" for (j, _), t in zip(kp.end_sites, end_tokens, strict=True)]
-    local = list(kp.rest_translations) + [off for _, off in kp.end_sites]
+    end_sites = kp.end_sites if end_joints else ()
+    end_tokens = safe_names([f"{tokens[j]}_end" for j, _ in end_sites], identifier=True)
+    all_paths = paths + [f"{paths[j]}/{t}" for (j, _), t in zip(end_sites, end_tokens, strict=True)]
+    local = list(kp.rest_translations) + [off for _, off in end_sites]
     world = np.zeros((len(all_paths), 3))
     for j, p in enumerate(kp.parents):
         world[j] = kp.rest_translations[j] + (world[p] if p >= 0 else 0.0)
-    for e, (j, off) in enumerate(kp.end_sites):
+    for e, (j, off) in enumerate(end_sites):
         world[n + e] = world[j] + off
     skel.CreateJointsAttr(Vt.TokenArray(all_paths))
-    skel.CreateJointNamesAttr(Vt.TokenArray(list(kp.names) + [f"{kp.names[j]}_end" for j, _ in kp.end_sites]))
+    skel.CreateJointNamesAttr(Vt.TokenArray(list(kp.names) + [f"{kp.names[j]}_end" for j, _ in end_sites]))
     skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_matrix(t) for t in local]))
     skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_matrix(t) for t in world]))
 
@@ -76,6 +82,8 @@ def usd_stage(kp: KeyPoses, *, meta: dict):
     anim.CreateJointsAttr(Vt.TokenArray(paths))
     rot_attr = anim.CreateRotationsAttr()
     tr_attr = anim.CreateTranslationsAttr()
+    # one constant value, no time samples: Blender's USD importer imports no animation at all
+    # from a SkelAnimation without scales (Blender 5.0, measured)
     anim.CreateScalesAttr(Vt.Vec3hArray([Gf.Vec3h(1.0, 1.0, 1.0)] * n))
     for i, r in enumerate(rows):
         q = kp.rotations[i]
@@ -88,9 +96,9 @@ def usd_stage(kp: KeyPoses, *, meta: dict):
     return stage
 
 
-def usd_bytes(kp: KeyPoses, *, suffix: str, meta: dict) -> bytes:
+def usd_bytes(kp: KeyPoses, *, suffix: str, meta: dict, end_joints: bool = False) -> bytes:
     """The file's bytes for ``.usda`` (text), ``.usdc`` (crate) or ``.usdz`` (package)."""
-    stage = usd_stage(kp, meta=meta)
+    stage = usd_stage(kp, meta=meta, end_joints=end_joints)
     if suffix == ".usda":
         return stage.GetRootLayer().ExportToString().encode("utf-8")
     # crate and package writers want a file name: build them in a private folder, then the

@@ -1,28 +1,45 @@
 """Reduce to key poses: a Blender extension (4.2+) from the keyposes project.
 
-Samples the active armature's action at every frame, picks key poses with the NumPy
-selectors of :mod:`.reduce` (the keyposes library's definitions, run on the poses Blender
-evaluates), and writes a *new* action holding only those poses, every animated channel keyed
-at the same frames, linear or Bezier. The error reached is shown and stored on the new action
-(``action["keyposes"]``): the largest joint distance in cm between the original and the slerp
-rebuild from the keys (keyposes' ``position_max_cm``), and the same for the new action as
-Blender plays it (which for Euler or Bezier curves is not a slerp).
+Samples the active armature's action at every frame, makes the rotation channels continuous
+(the library's Euler filter and quaternion sign continuity), picks key poses, and writes a
+*new* action holding only those poses, every animated channel keyed at the same frames, linear
+or Bezier. The budget is met where the keys are played: the keys are chosen on an exact NumPy
+model of what Blender plays (:func:`.reduce.played_heads`: nlerp for quaternion curves, Euler
+blending for Euler curves, the Bezier handles written), and the new action is then evaluated
+by Blender at every frame; where that is over the budget the search is run again with a
+tighter one, and the operator never reports success over budget. The result is stored on the
+new action (``action["keyposes"]``).
+
+``exact`` is the library's exact centimetre optimum (``keyposes.selection.position_optimal``):
+it needs keyposes installed in Blender's Python (see ``docs/export.md``). Also the operator
+"Import key poses" (:mod:`.import_keys`).
 """
 
 from __future__ import annotations
+
+import sys
 
 import bpy
 import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from . import reduce
+from . import keyfile, reduce
 from .import_keys import KEYPOSES_OT_import, menu_import
 
 _METHOD_ITEMS = [
-    ("optimal", "Optimal", "Fewest squared joint-position error of the linear rebuild (exact dynamic programme)"),
+    ("optimal", "Optimal", "Fewest squared joint-position error of the linear rebuild (exact dynamic programme), "
+                           "the count searched for the budget"),
+    ("exact", "Exact cm optimum", "The fewest key poses with every joint within the budget, proved "
+                                  "(the keyposes library's; needs keyposes in Blender's Python)"),
     ("greedy", "Greedy", "Split at the worst frame until the budget is met (fast on long actions)"),
     ("uniform", "Uniform", "Evenly spaced key poses"),
 ]
+#: Tighter searches tried when Blender plays the result over the budget (the model of what it
+#: plays is exact to rounding, so this is for what the model cannot see: constraints, drivers).
+MAX_RETRIES = 8
+#: Budgets (times the one asked) of the library's exact optimum tried before the repair.
+EXACT_FACTORS_LINEAR = (1.0, 0.9)
+EXACT_FACTORS_BEZIER = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0)
 
 
 def _fcurves(action) -> list:
@@ -48,16 +65,23 @@ def _bone_order(arm) -> list:
     return order
 
 
-def sample_action(context, obj, frames):
-    """Pose-bone channels and heads at every frame.
+def _target(fc):
+    """(bone name, property) of a pose-bone F-curve, else (None, data path)."""
+    path = fc.data_path
+    if path.startswith('pose.bones["'):
+        return bpy.utils.unescape_identifier(path[len('pose.bones["'):path.index('"]')]), path.rsplit(".", 1)[-1]
+    return None, path
+
+
+def sample_action(context, obj, source, frames):
+    """Pose-bone channels (made continuous) and heads at every frame.
 
     Returns
     -------
     names : list of str
     parents : ndarray of shape (n_bones,)
     rest_local : ndarray of shape (n_bones, 4, 4)
-    rotations : ndarray of shape (n_frames, n_bones, 4), sign-continuous
-    locations, scales : ndarray of shape (n_frames, n_bones, 3)
+    channels : reduce.Channels
     heads : ndarray of shape (n_frames, n_bones, 3)
         Armature space, Blender units.
     """
@@ -69,20 +93,26 @@ def sample_action(context, obj, frames):
     rest = np.array([np.array(b.matrix_local) for b in bones])
     rest_local = np.array([rest[i] if p < 0 else np.linalg.inv(rest[p]) @ rest[i] for i, p in enumerate(parents)])
     pbones = [obj.pose.bones[n] for n in names]
+    modes = [pb.rotation_mode for pb in pbones]
+    animated: dict[tuple[str, str], set] = {}
+    for fc in _fcurves(source):
+        bone, prop = _target(fc)
+        animated.setdefault((bone, prop), set()).add(fc.array_index)
+    full = np.array([len(animated.get((n, "rotation_quaternion" if m == "QUATERNION" else "rotation_euler"), ()))
+                     == (4 if m == "QUATERNION" else 3) for n, m in zip(names, modes, strict=True)])
     n, nb = len(frames), len(bones)
-    rot, loc, scl, heads = np.empty((n, nb, 4)), np.empty((n, nb, 3)), np.empty((n, nb, 3)), np.empty((n, nb, 3))
+    quat, eul = np.empty((n, nb, 4)), np.empty((n, nb, 3))
+    loc, scl, heads = np.empty((n, nb, 3)), np.empty((n, nb, 3)), np.empty((n, nb, 3))
     for f, frame in enumerate(frames):
         scene.frame_set(int(frame))
         for b, pb in enumerate(pbones):
-            t, q, s = pb.matrix_basis.decompose()
-            rot[f, b] = tuple(q)
-            loc[f, b] = tuple(t)
-            scl[f, b] = tuple(s)
+            quat[f, b] = tuple(pb.rotation_quaternion)
+            eul[f, b] = tuple(pb.rotation_euler)
+            loc[f, b] = tuple(pb.location)
+            scl[f, b] = tuple(pb.scale)
             heads[f, b] = tuple(pb.head)
-    dots = np.sum(rot[1:] * rot[:-1], axis=-1)
-    flips = np.cumsum(dots < 0, axis=0) % 2
-    rot[1:] *= (1.0 - 2.0 * flips)[..., None]
-    return names, parents, rest_local, rot, loc, scl, heads
+    channels = reduce.Channels(modes, loc, scl, quat, eul, full)
+    return names, parents, rest_local, channels, heads
 
 
 def cm_per_unit(context, obj) -> float:
@@ -90,50 +120,132 @@ def cm_per_unit(context, obj) -> float:
     return 100.0 * context.scene.unit_settings.scale_length * float(obj.matrix_world.to_scale()[0])
 
 
-def choose_keys(method, heads_cm, joints, rebuild_cm, *, n_keys=None, max_error_cm=None):
-    """Keys (rows) by ``method``, for a count or the fewest within a cm budget."""
+def _candidates(method, heads_cm, joints):
+    """Keys by count for ``method`` (rows)."""
     X = reduce.positions_features(heads_cm[:, joints])
     n = X.shape[0]
     if method == "optimal":
-        layers = reduce.OptimalLayers(X)
-        select = layers.keys
-    elif method == "greedy":
-        def select(k):
-            return reduce.greedy_keys(X, k)
-    elif method == "uniform":
-        def select(k):
-            return reduce.uniform_keys(n, k)
-    else:
-        raise ValueError(f"unknown method {method!r}; choose one of {', '.join(reduce.METHODS)}")
+        return reduce.OptimalLayers(X).keys
+    if method == "greedy":
+        return lambda k: reduce.greedy_keys(X, k)
+    if method == "uniform":
+        return lambda k: reduce.uniform_keys(n, k)
+    raise ValueError(f"unknown method {method!r}; choose one of {', '.join(reduce.METHODS)}")
+
+
+def library_exact(names, parents, rest_local, ch: reduce.Channels, heads_cm, cm, joints):
+    """A function ``budget -> keys``: the keyposes library's exact cm optimum on these bones.
+
+    The library rebuilds by slerp of each bone's local rotation (rest rotation times the pose
+    rotation, which slerps as the pose rotation does) and lerp of its local translation; the
+    keys are the fewest for which that rebuild is within the budget, proved. Blender plays
+    nlerp / Euler blends instead, so the caller adds keys where that is over the budget.
+
+    Raises
+    ------
+    ValueError
+        keyposes is not installed in Blender's Python (the message says how to install it), or
+        the bones scale (the library's rebuild has no scale).
+    """
+    try:
+        from keyposes.motion import Skeleton
+        from keyposes.rotations import make_continuous, matrix_to_quat
+        from keyposes.selection.position_cost import position_model_from_arrays
+        from keyposes.selection.position_optimal import fewest_keys
+    except ImportError:
+        raise ValueError(f"the exact optimum needs the keyposes library in Blender's Python: "
+                         f"{sys.executable} -m pip install keyposes") from None
+    if np.abs(ch.scales - 1.0).max() > 1e-6:
+        raise ValueError("the exact optimum does not model bone scale, and this action scales bones: "
+                         "choose optimal, greedy or uniform")
+    R = ch.rotation_matrices(ch.quaternions, ch.eulers)  # (n, nb, 3, 3)
+    local = rest_local[None, :, :3, :3] @ R
+    quats = make_continuous(matrix_to_quat(local))
+    trans = (rest_local[None, :, :3, 3] + np.einsum("bij,fbj->fbi", rest_local[:, :3, :3], ch.locations)) * cm
+    skeleton = Skeleton(names=tuple(names), parents=parents, offsets=np.zeros((len(names), 3)),
+                        channels=tuple(("Zrotation", "Yrotation", "Xrotation") for _ in names))
+    weights = np.zeros(len(names))
+    weights[joints] = 1.0
+    model = position_model_from_arrays(skeleton, heads_cm, quats, weights, translations=trans)
+    return lambda budget: fewest_keys(model, budget).keys
+
+
+def choose_keys(method, heads_cm, joints, played_cm, *, n_keys=None, max_error_cm=None, exact=None,
+                segment_cm=None, bezier=False):
+    """Keys (rows) by ``method``: a count, or the fewest whose played error is within a cm budget.
+
+    ``played_cm(keys)`` is the error as Blender plays the keys (the model). For ``exact`` the
+    library's optimum for its own rebuild is taken and, where Blender's way of playing a
+    segment is over the budget, keys are added inside that segment only
+    (:func:`.reduce.repair` with ``segment_cm(a, b)``, the played error of one segment).
+    """
+    n = heads_cm.shape[0]
+    if method == "exact":
+        if max_error_cm is None:
+            raise ValueError("the exact optimum answers an error budget, not a key count")
+        # the library's keys for a few budgets of its own rebuild, each repaired where Blender's
+        # way of playing is over: Bezier keys play closer than linear ones, so looser linear
+        # budgets are tried for them; the fewest keys win
+        best = None
+        for factor in (EXACT_FACTORS_BEZIER if bezier else EXACT_FACTORS_LINEAR):
+            keys = reduce.repair(exact(factor * max_error_cm), max_error_cm, segment_cm)
+            if best is None or len(keys) < len(best):
+                best = keys
+        return best
+    select = _candidates(method, heads_cm, joints)
     if max_error_cm is None:
         return select(n_keys)
-
-    def error(keys):
-        return reduce.max_error_cm(heads_cm[:, joints], rebuild_cm(keys)[:, joints])[0]
-
-    return reduce.fewest_keys(select, error, max_error_cm, n_max=n)
+    return reduce.fewest_keys(select, played_cm, max_error_cm, n_max=n)
 
 
-def write_key_action(obj, source, frames, name, interpolation):
-    """A new action with every F-curve of ``source`` keyed at ``frames`` only."""
+def _values(ch: reduce.Channels, b: int, prop: str, index: int):
+    return {"location": ch.locations, "scale": ch.scales, "rotation_quaternion": ch.quaternions,
+            "rotation_euler": ch.eulers}[prop][:, b, index]
+
+
+def write_key_action(obj, source, frames, rows, names, ch, name, interpolation):
+    """A new action with every F-curve of ``source`` keyed at ``frames`` only (``rows`` of the
+    sampled frames), the values the continuous channels, Bezier handles from fitted tangents."""
     action = bpy.data.actions.new(name)
     obj.animation_data.action = action
-    ipo = "LINEAR" if interpolation == "LINEAR" else "BEZIER"
+    index = {n: i for i, n in enumerate(names)}
     for fc in _fcurves(source):
         group = fc.group.name if fc.group else None
-        values = [fc.evaluate(float(f)) for f in frames]
+        bone, prop = _target(fc)
+        if bone in index and prop in ("location", "scale", "rotation_quaternion", "rotation_euler"):
+            series = _values(ch, index[bone], prop, fc.array_index)
+        else:  # not a pose-bone channel: sampled as Blender evaluates it
+            series = np.array([fc.evaluate(float(f)) for f in range(int(frames[0]), int(frames[-1]) + 1)])
+        values = series[rows]
         new = _new_fcurve(action, obj, fc.data_path, fc.array_index, group)
         new.keyframe_points.add(len(frames))
         co = np.empty(2 * len(frames))
         co[0::2] = frames
         co[1::2] = values
         new.keyframe_points.foreach_set("co", co.tolist())
-        for k in new.keyframe_points:
-            k.interpolation = ipo
-            if ipo == "BEZIER":
-                k.handle_left_type = k.handle_right_type = "AUTO_CLAMPED"
+        if interpolation == "LINEAR":
+            for k in new.keyframe_points:
+                k.interpolation = "LINEAR"
+        else:
+            a, b = reduce.fit_tangents(rows, series[:, None])
+            left, right = keyfile.bezier_handles(frames, values, a[:, 0], b[:, 0])
+            for k, hl, hr in zip(new.keyframe_points, left, right, strict=True):
+                k.interpolation = "BEZIER"
+                k.handle_left_type = k.handle_right_type = "FREE"
+                k.handle_left = tuple(hl)
+                k.handle_right = tuple(hr)
         new.update()
     return action
+
+
+def played_in_blender(context, obj, names, frames) -> np.ndarray:
+    """The bones' heads (armature space) as Blender evaluates the assigned action at every frame."""
+    pbones = [obj.pose.bones[n] for n in names]
+    out = np.empty((len(frames), len(names), 3))
+    for f, frame in enumerate(frames):
+        context.scene.frame_set(int(frame))
+        out[f] = [tuple(pb.head) for pb in pbones]
+    return out
 
 
 class KEYPOSES_OT_reduce(bpy.types.Operator):
@@ -145,7 +257,8 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
 
     budget: EnumProperty(  # type: ignore[valid-type]
         name="Budget",
-        items=[("ERROR", "Error (cm)", "The fewest key poses whose largest joint error stays within the budget"),
+        items=[("ERROR", "Error (cm)", "The fewest key poses whose largest joint error, as Blender plays them, "
+                                       "stays within the budget"),
                ("COUNT", "Key count", "This many key poses")],
         default="ERROR",
     )
@@ -157,7 +270,9 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
         description="Bones (comma-separated) whose error does not count (their channels still get the key poses)",
     )
     interpolation: EnumProperty(  # type: ignore[valid-type]
-        name="Result", items=[("LINEAR", "Linear", "Linear keys"), ("BEZIER", "Bezier", "Auto-clamped Bezier keys")],
+        name="Result",
+        items=[("LINEAR", "Linear", "Linear keys"),
+               ("BEZIER", "Bezier", "Bezier keys, handles from tangents fitted to the frames between keys")],
         default="LINEAR",
     )
     frame_start: IntProperty(name="First frame", default=0, description="0: the action's first frame")  # type: ignore[valid-type]
@@ -178,7 +293,11 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
             self.report({"ERROR"}, f"the frame range {lo}..{hi} holds fewer than 2 frames")
             return {"CANCELLED"}
         frames = np.arange(lo, hi + 1)
-        names, parents, rest_local, rot, loc, scl, heads = sample_action(context, obj, frames)
+        try:
+            names, parents, rest_local, ch, heads = sample_action(context, obj, source, frames)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
         cm = cm_per_unit(context, obj)
         heads_cm = heads * cm
         left_out = {s.strip() for s in self.exclude.split(",") if s.strip()}
@@ -191,44 +310,69 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
             self.report({"ERROR"}, "every bone is left out: nothing to measure")
             return {"CANCELLED"}
 
-        def rebuild_cm(keys):
-            q = reduce.slerp_rebuild(rot, keys, "rotation")
-            t = reduce.slerp_rebuild(loc, keys, "linear")
-            s = reduce.slerp_rebuild(scl, keys, "linear")
-            return reduce.forward_kinematics(rest_local, parents, q, t, s) * cm
+        def model_cm(keys):
+            return reduce.max_error_cm(heads_cm[:, joints],
+                                       reduce.played_heads(ch, rest_local, parents, keys, self.interpolation)
+                                       [:, joints] * cm)[0]
 
+        def segment_cm(a, b):
+            return reduce.segment_error_cm(ch, rest_local, parents, heads_cm, cm, joints, a, b, self.interpolation)
+
+        budget = None if self.budget == "COUNT" else float(self.max_error_cm)
         try:
-            if self.budget == "COUNT":
-                keys = choose_keys(self.method, heads_cm, joints, rebuild_cm, n_keys=min(self.n_keys, len(frames)))
-            else:
-                keys = choose_keys(self.method, heads_cm, joints, rebuild_cm, max_error_cm=self.max_error_cm)
+            exact = (library_exact(names, parents, rest_local, ch, heads_cm, cm, joints)
+                     if self.method == "exact" else None)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        err, mean = reduce.max_error_cm(heads_cm[:, joints], rebuild_cm(keys)[:, joints])
-        key_frames = frames[keys]
-        action = write_key_action(obj, source, key_frames, f"{source.name}_keys", self.interpolation)
-        played = np.empty_like(heads)
-        pbones = [obj.pose.bones[n] for n in names]
-        for f, frame in enumerate(frames):
-            context.scene.frame_set(int(frame))
-            played[f] = [tuple(pb.head) for pb in pbones]
-        played_err, _ = reduce.max_error_cm(heads_cm[:, joints], played[:, joints] * cm)
+        target, tries, action = budget, 0, None
+        while True:
+            tries += 1
+            try:
+                if budget is None:
+                    keys = choose_keys(self.method, heads_cm, joints, model_cm, n_keys=min(self.n_keys, len(frames)))
+                else:
+                    keys = choose_keys(self.method, heads_cm, joints, model_cm, max_error_cm=target, exact=exact,
+                                       segment_cm=segment_cm, bezier=self.interpolation == "BEZIER")
+            except ValueError as exc:
+                obj.animation_data.action = source
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+            model_err = model_cm(keys)
+            key_frames = frames[keys]
+            if action is not None:
+                obj.animation_data.action = source
+                bpy.data.actions.remove(action)
+            action = write_key_action(obj, source, key_frames, keys, names, ch, f"{source.name}_keys",
+                                      self.interpolation)
+            played = played_in_blender(context, obj, names, frames)
+            played_err, played_mean = reduce.max_error_cm(heads_cm[:, joints], played[:, joints] * cm)
+            if budget is None or played_err <= budget:
+                break
+            if tries > MAX_RETRIES:
+                bpy.data.actions.remove(action)
+                obj.animation_data.action = source
+                self.report({"ERROR"}, f"Blender plays the key poses {played_err:.3f} cm from the action, over the "
+                                       f"{budget} cm budget, after {tries} searches: nothing written")
+                return {"CANCELLED"}
+            target = target - (played_err - budget) - 1e-4  # Blender differs from the model: ask tighter
         action["keyposes"] = {
             "source_action": source.name,
             "method": self.method,
             "budget": self.budget,
+            "max_error_cm": budget if budget is not None else -1.0,
             "frames": [int(f) for f in key_frames],
             "n_keys": int(len(keys)),
             "n_frames": int(len(frames)),
-            "error_cm": err,
-            "mean_error_cm": mean,
+            "error_cm": model_err,
             "played_error_cm": played_err,
+            "played_mean_error_cm": played_mean,
+            "searches": tries,
             "interpolation": self.interpolation,
             "left_out": sorted(left_out),
         }
-        self.report({"INFO"}, f"{len(keys)} key poses of {len(frames)} frames: {err:.2f} cm max "
-                              f"(slerp rebuild), {played_err:.2f} cm as Blender plays '{action.name}'")
+        self.report({"INFO"}, f"{len(keys)} key poses of {len(frames)} frames: {played_err:.3f} cm max as Blender "
+                              f"plays '{action.name}'")
         return {"FINISHED"}
 
 
@@ -245,9 +389,9 @@ class KEYPOSES_PT_panel(bpy.types.Panel):
         obj = context.active_object
         action = obj.animation_data.action if obj and obj.animation_data else None
         info = action.get("keyposes") if action else None
-        if info:
+        if info and "played_error_cm" in info:
             layout.label(text=f"{info['n_keys']} keys of {info['n_frames']} frames")
-            layout.label(text=f"max error {info['error_cm']:.2f} cm (played {info['played_error_cm']:.2f} cm)")
+            layout.label(text=f"max error {info['played_error_cm']:.3f} cm as Blender plays it")
 
 
 _CLASSES = (KEYPOSES_OT_reduce, KEYPOSES_OT_import, KEYPOSES_PT_panel)

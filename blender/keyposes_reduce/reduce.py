@@ -18,8 +18,24 @@ the letter (``tests/test_blender_addon.py`` checks that the keys are the library
   it, the error being the largest joint distance (cm) between the pose and its slerp rebuild
   (rotations slerped, translations lerped between keys), keyposes' ``position_max_cm``.
 
-A method that the library adds later (the exact centimetre optimum, issue 9) is one more entry
-in :data:`METHODS` and one function of the same signature.
+What Blender plays is modelled here too, exactly, so that a budget is met where the keys are
+played, not in a rebuild Blender does not use (:class:`Channels`, :func:`played_heads`):
+
+* the pose-bone channels sampled at every frame are first made continuous with the library's
+  filters: Euler triples by ``keyposes.rotations.euler_filter`` (each frame the nearer of its
+  two equivalent triples, then unwrapped: Blender's BVH import wraps at +-180 degrees, and a
+  key pair 179 / -179 would be played through 0), quaternions by
+  ``keyposes.rotations.make_continuous`` (Blender's BVH import flips signs, and a key pair
+  q / -q is played through a zero quaternion);
+* linear keys are played per F-curve, so a quaternion bone plays the normalised linear blend
+  of its key components (nlerp) and an Euler bone the linear blend of its angles; Bezier keys
+  get handles from tangents fitted by least squares to the frames between keys (the library's
+  cubic fit, ``keyposes.exporters._tangents``) at one third of each segment, which Blender
+  plays as that Hermite cubic;
+* then the bones' heads by forward kinematics from the rest matrices, as Blender poses them.
+
+The exact centimetre optimum (``--method optimal --max-error E``) is the library's own (see
+``docs/export.md``: the add-on imports ``keyposes`` when it is installed in Blender's Python).
 
 This module imports no ``bpy``, so it is tested in the project's own test suite too.
 """
@@ -41,6 +57,16 @@ __all__ = [
     "forward_kinematics",
     "max_error_cm",
     "fewest_keys",
+    "unwrap_degrees",
+    "euler_filter",
+    "make_continuous",
+    "fit_tangents",
+    "euler_matrices",
+    "Channels",
+    "euler_filter_mode",
+    "played_heads",
+    "segment_error_cm",
+    "repair",
 ]
 
 METHODS = ("optimal", "greedy", "uniform")
@@ -222,7 +248,7 @@ def _quat_matrix(q):
     ], axis=-1).reshape(q.shape[:-1] + (3, 3))
 
 
-def forward_kinematics(rest_local, parents, rotations, locations, scales=None) -> np.ndarray:
+def forward_kinematics(rest_local, parents, rotations, locations, scales=None, *, matrices=None) -> np.ndarray:
     """Heads of the bones from Blender pose-bone channels.
 
     Parameters
@@ -236,13 +262,15 @@ def forward_kinematics(rest_local, parents, rotations, locations, scales=None) -
         The pose bones' ``matrix_basis`` rotations, (w, x, y, z).
     locations, scales : array_like of shape (n_frames, n_bones, 3)
         The ``matrix_basis`` translations and scales (scales default 1).
+    matrices : array_like of shape (n_frames, n_bones, 3, 3), optional
+        Rotation matrices instead of ``rotations``.
 
     Returns
     -------
     ndarray of shape (n_frames, n_bones, 3)
         Heads in armature space (Blender units).
     """
-    rot = _quat_matrix(np.asarray(rotations, dtype=np.float64))
+    rot = _quat_matrix(np.asarray(rotations, dtype=np.float64)) if matrices is None else np.array(matrices)
     if scales is not None:
         rot = rot * np.asarray(scales, dtype=np.float64)[..., None, :]
     n_frames, n_bones = rot.shape[:2]
@@ -323,3 +351,289 @@ def fewest_keys(select_by_count, error_of_keys, max_error: float, *, n_max: int,
             else:
                 lo = mid
     return cache[hi][0]
+
+
+# ---------------------------------------------------------------------------------------
+# The library's continuity filters (keyposes.rotations), and what Blender plays
+
+
+def unwrap_degrees(a) -> np.ndarray:
+    """``keyposes.rotations.unwrap_degrees``: 360-degree jumps between frames removed (axis 0)."""
+    return np.unwrap(np.asarray(a, dtype=np.float64), period=360.0, axis=0)
+
+
+def euler_filter(angles) -> np.ndarray:
+    """``keyposes.rotations.euler_filter``: each frame the nearer of its two equivalent triples
+    (``(a + 180, 180 - b, c + 180)`` in the order's letters), then unwrapped.
+
+    Parameters
+    ----------
+    angles : array_like of shape (n_frames, ..., 3)
+        Degrees, in the order's letter order (the middle letter is the one negated).
+    """
+    a = np.array(angles, dtype=np.float64)
+    if a.shape[0] < 2:
+        return a
+    alt = np.stack([a[..., 0] + 180.0, 180.0 - a[..., 1], a[..., 2] + 180.0], axis=-1)
+
+    def dist(x, y):
+        d = x - y
+        return np.abs(d - 360.0 * np.round(d / 360.0)).sum(-1)
+
+    switch = dist(alt[1:], a[:-1]) < dist(a[1:], a[:-1])
+    use_alt = np.concatenate([np.zeros((1,) + switch.shape[1:], dtype=bool), np.cumsum(switch, axis=0) % 2 == 1])
+    return unwrap_degrees(np.where(use_alt[..., None], alt, a))
+
+
+def make_continuous(q) -> np.ndarray:
+    """``keyposes.rotations.make_continuous``: signs flipped so consecutive frames agree (axis 0)."""
+    q = np.array(q, dtype=np.float64)
+    if q.shape[0] < 2:
+        return q
+    flips = np.cumsum(np.sum(q[1:] * q[:-1], axis=-1) < 0, axis=0) % 2
+    q[1:] *= (1.0 - 2.0 * flips)[..., None]
+    return q
+
+
+def fit_tangents(key_rows, values) -> tuple[np.ndarray, np.ndarray]:
+    """``keyposes.exporters._tangents.fit_tangents`` with one-frame steps: least-squares Hermite
+    in- and out-slopes (units per frame) of the frames between keys, per segment and component,
+    as deviations from the chord (so never a worse fit than the straight line).
+
+    Parameters
+    ----------
+    key_rows : array_like of int, shape (n_keys,)
+    values : array_like of shape (n_frames, n_components)
+
+    Returns
+    -------
+    in_slopes, out_slopes : ndarray of shape (n_keys, n_components)
+    """
+    rows = np.asarray(key_rows, dtype=np.int64)
+    X = np.asarray(values, dtype=np.float64)
+    n_keys = rows.size
+    out_t, in_t = np.empty((n_keys, X.shape[1])), np.empty((n_keys, X.shape[1]))
+    for k in range(n_keys - 1):
+        r0, r1 = rows[k], rows[k + 1]
+        d = float(r1 - r0)
+        v0, v1 = X[r0], X[r1]
+        slope = (v1 - v0) / d
+        b = a = slope
+        if r1 - r0 >= 2:
+            s = (np.arange(r0 + 1, r1) - r0) / d
+            h10, h11 = s**3 - 2 * s**2 + s, s**3 - s**2
+            resid = X[r0 + 1:r1] - (v0 + s[:, None] * (v1 - v0))
+            B = np.stack([d * h10, d * h11], axis=1)
+            A = B.T @ B
+            A += 1e-9 * (np.trace(A) + 1e-300) * np.eye(2)
+            delta = np.linalg.solve(A, B.T @ resid)
+            b, a = slope + delta[0], slope + delta[1]
+        out_t[k], in_t[k + 1] = b, a
+    in_t[0], out_t[-1] = out_t[0], in_t[-1]
+    return in_t, out_t
+
+
+def _rebuild(values, keys, interpolation: str) -> np.ndarray:
+    """Each component played from its keys: linear, or the Hermite cubic of the fitted slopes."""
+    values = np.asarray(values, dtype=np.float64)
+    shape = values.shape
+    flat = values.reshape(shape[0], -1)
+    keys = np.asarray(keys, dtype=np.int64)
+    t = np.arange(shape[0])
+    seg = np.clip(np.searchsorted(keys, t, side="right") - 1, 0, len(keys) - 2)
+    d = (keys[seg + 1] - keys[seg]).astype(np.float64)
+    s = ((t - keys[seg]) / d)[:, None]
+    v0, v1 = flat[keys[seg]], flat[keys[seg + 1]]
+    if interpolation == "LINEAR":
+        out = (1.0 - s) * v0 + s * v1
+    else:
+        a, b = fit_tangents(keys, flat)
+        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+        out = h00 * v0 + d[:, None] * h10 * b[seg] + h01 * v1 + d[:, None] * h11 * a[seg + 1]
+    out[keys] = flat[keys]
+    return out.reshape(shape)
+
+
+def _axis_matrices(axis: int, angle) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    m = np.zeros(np.shape(angle) + (3, 3))
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    m[..., axis, axis] = 1.0
+    m[..., i, i] = c
+    m[..., j, j] = c
+    m[..., i, j] = -s
+    m[..., j, i] = s
+    return m
+
+
+def euler_matrices(angles, mode: str) -> np.ndarray:
+    """Blender's Euler rotation: ``mode="XYZ"`` turns about X first, then Y, then Z
+    (``R = Rz Ry Rx``), angles in radians as ``rotation_euler`` holds them (x, y, z).
+
+    Parameters
+    ----------
+    angles : array_like of shape (..., 3)
+    mode : str
+        One of ``XYZ XZY YXZ YZX ZXY ZYX``.
+
+    Returns
+    -------
+    ndarray of shape (..., 3, 3)
+    """
+    a = np.asarray(angles, dtype=np.float64)
+    m = None
+    for letter in mode:
+        axis = "XYZ".index(letter)
+        r = _axis_matrices(axis, a[..., axis])
+        m = r if m is None else r @ m
+    return m
+
+
+def euler_filter_mode(angles_rad, mode: str) -> np.ndarray:
+    """:func:`euler_filter` on Blender ``rotation_euler`` values (radians, x y z) of ``mode``."""
+    order = ["XYZ".index(c) for c in mode]
+    a = np.degrees(np.asarray(angles_rad, dtype=np.float64))[..., order]
+    out = np.empty_like(a)
+    out[..., order] = euler_filter(a)
+    return np.radians(out)
+
+
+class Channels:
+    """Pose-bone channels of every frame, made continuous, as they will be keyed.
+
+    Parameters
+    ----------
+    modes : sequence of str, length n_bones
+        Each pose bone's ``rotation_mode`` (``QUATERNION`` or an Euler order).
+    locations, scales : array_like of shape (n_frames, n_bones, 3)
+    quaternions : array_like of shape (n_frames, n_bones, 4)
+        ``rotation_quaternion`` (w x y z; used for ``QUATERNION`` bones).
+    eulers : array_like of shape (n_frames, n_bones, 3)
+        ``rotation_euler`` (radians; used for Euler bones).
+    full_rotation : array_like of shape (n_bones,), bool
+        Whether every rotation component of the bone is animated (the filters change all of
+        them; a bone with some components static is only unwrapped, as the library does for
+        joints with fewer than three rotation channels).
+    """
+
+    def __init__(self, modes, locations, scales, quaternions, eulers, full_rotation):
+        self.modes = list(modes)
+        self.locations = np.asarray(locations, dtype=np.float64)
+        self.scales = np.asarray(scales, dtype=np.float64)
+        q = np.array(quaternions, dtype=np.float64)
+        e = np.array(eulers, dtype=np.float64)
+        bad = sorted({m for m in self.modes if m != "QUATERNION" and len(m) != 3})
+        if bad:
+            raise ValueError(f"rotation mode {bad[0]} is not supported (use quaternion or an Euler order)")
+        for b, mode in enumerate(self.modes):
+            if mode == "QUATERNION":
+                if full_rotation[b]:
+                    q[:, b] = make_continuous(q[:, b])
+            elif full_rotation[b]:
+                e[:, b] = euler_filter_mode(e[:, b], mode)
+            else:
+                e[:, b] = np.radians(unwrap_degrees(np.degrees(e[:, b])))
+        self.quaternions, self.eulers = q, e
+
+    def span(self, a: int, b: int) -> Channels:
+        """The frames ``a .. b`` (already continuous: not filtered again)."""
+        out = Channels.__new__(Channels)
+        out.modes = self.modes
+        out.locations, out.scales = self.locations[a:b + 1], self.scales[a:b + 1]
+        out.quaternions, out.eulers = self.quaternions[a:b + 1], self.eulers[a:b + 1]
+        return out
+
+    def rotation_matrices(self, q, e) -> np.ndarray:
+        """(n_frames, n_bones, 3, 3) from (possibly unnormalised) quaternions and Euler angles."""
+        out = np.empty(q.shape[:2] + (3, 3))
+        for mode in set(self.modes):
+            cols = [b for b, m in enumerate(self.modes) if m == mode]
+            if mode == "QUATERNION":
+                qq = q[:, cols]
+                out[:, cols] = _quat_matrix(qq / np.linalg.norm(qq, axis=-1, keepdims=True))
+            else:
+                out[:, cols] = euler_matrices(e[:, cols], mode)
+        return out
+
+
+def played_heads(ch: Channels, rest_local, parents, keys, interpolation: str = "LINEAR") -> np.ndarray:
+    """The bones' heads as Blender plays the channels keyed at ``keys`` (rows).
+
+    Parameters
+    ----------
+    ch : Channels
+    rest_local, parents : as :func:`forward_kinematics`
+    keys : array_like of int, sorted, first 0 and last n_frames - 1
+    interpolation : {"LINEAR", "BEZIER"}
+
+    Returns
+    -------
+    ndarray of shape (n_frames, n_bones, 3)
+        Armature space, Blender units.
+    """
+    q = _rebuild(ch.quaternions, keys, interpolation)
+    e = _rebuild(ch.eulers, keys, interpolation)
+    loc = _rebuild(ch.locations, keys, interpolation)
+    scl = _rebuild(ch.scales, keys, interpolation)
+    return forward_kinematics(rest_local, parents, None, loc, scl, matrices=ch.rotation_matrices(q, e))
+
+
+def segment_error_cm(ch: Channels, rest_local, parents, heads_cm, cm, joints, a: int, b: int,
+                     interpolation: str = "LINEAR") -> float:
+    """The largest joint error (cm) Blender plays between keys ``a < b`` (rows), those two keys
+    alone: a segment's frames depend on its two key values (and, for Bezier, on the tangents
+    fitted to the frames inside it) only."""
+    if b - a < 2:
+        return 0.0
+    played = played_heads(ch.span(a, b), rest_local, parents, [0, b - a], interpolation)
+    d = np.linalg.norm(played[:, joints] * cm - heads_cm[a:b + 1, joints], axis=-1)
+    return float(d.max())
+
+
+def repair(keys, max_error_cm: float, segment_error, *, exhaustive: int = 48) -> np.ndarray:
+    """Keys added only inside the segments whose played error is over the budget.
+
+    Each such segment ``(i, j)`` gets the fewest keys inside it that bring every part within
+    the budget (a breadth-first search over its frames, every sub-segment tried) when it spans
+    at most ``exhaustive`` frames; a longer one is split at its middle first and its halves
+    repaired. The other segments are kept, so a key set that was within the budget is
+    returned unchanged.
+
+    Parameters
+    ----------
+    keys : array_like of int
+        Sorted rows, first 0 and last n_frames - 1.
+    segment_error : callable (a, b) -> float
+        The played error of the segment between keys ``a < b`` (:func:`segment_error_cm`).
+    """
+    keys = [int(k) for k in keys]
+    out = [keys[0]]
+
+    def fix(i, j):
+        if segment_error(i, j) <= max_error_cm:
+            return [j]
+        if j - i > exhaustive:
+            m = (i + j) // 2
+            return fix(i, m) + fix(m, j)
+        # breadth-first search: level[f] = fewest segments from i to f
+        parent = {i: None}
+        frontier = [i]
+        while j not in parent:
+            nxt = []
+            for a in frontier:
+                for b in range(j, a, -1):
+                    if b not in parent and segment_error(a, b) <= max_error_cm:
+                        parent[b] = a
+                        nxt.append(b)
+            if not nxt:
+                raise ValueError(f"frames {i}..{j} cannot be brought within {max_error_cm} cm")
+            frontier = nxt
+        path, f = [], j
+        while f != i:
+            path.append(f)
+            f = parent[f]
+        return path[::-1]
+
+    for i, j in zip(keys[:-1], keys[1:], strict=True):
+        out.extend(fix(i, j))
+    return np.array(out, dtype=np.int64)

@@ -59,25 +59,25 @@ def _keyframes_per_curve(action):
 def test_error_budget_matches_keyposes_optimal(armature):
     motion, obj, source = armature
     action, info = _run(obj, source, budget="ERROR", max_error_cm=2.0, method="optimal")
-    # The add-on's optimal (NumPy only, no numba in Blender) is the channel-space optimum on the
-    # joint positions with the count searched for the budget, as the library's count search
-    # gives it; the library's exact cm optimum (numba) needs no more keys than that.
+    # The add-on's optimal (NumPy only) is the channel-space optimum on the joint positions, the
+    # count searched for the budget as the library's count search does, the error being what
+    # Blender plays (nlerp of the quaternion curves), so its keys are the library's keys for
+    # the count it finds.
+    ex = extract(motion, Settings(method="optimal", features="positions", budget=Budget(n_keys=info["n_keys"])))
+    file_keys = [f - 1 for f in info["frames"]]  # Blender frame f is BVH frame f - 1
+    assert file_keys == list(ex.result.keys)
+    assert info["played_error_cm"] <= 2.0
+    assert info["error_cm"] == pytest.approx(info["played_error_cm"], abs=0.001)  # the model is what Blender plays
+    assert _keyframes_per_curve(action) == {info["n_keys"]}
+    assert len(be.action_fcurves(action)) == len(be.action_fcurves(source))
+    # the library's count search on its slerp rebuild finds nearly the same count
     clip = make_clip(motion)
     x = inputs_for(clip, "optimal", features="positions")
     rows = fewest_keys(lambda n: select(x, "optimal", Budget(n_keys=n)), error_of_keys(clip, "position_max_cm"),
                        2.0, n_max=clip.n_frames)
+    assert abs(len(rows) - info["n_keys"]) <= 3
     exact = extract(motion, Settings(method="optimal", budget=Budget(max_error=2.0, measure="position_max_cm")))
-    assert exact.result.n_keys <= len(rows)
-    ex = extract(motion, Settings(method="optimal", features="positions", budget=Budget(n_keys=len(rows))))
-    assert list(ex.key_rows) == list(rows)
-    file_keys = [f - 1 for f in info["frames"]]  # Blender frame f is BVH frame f - 1
-    assert file_keys == list(ex.result.keys)
-    assert info["error_cm"] == pytest.approx(ex.result.errors.position_max_cm, abs=0.01)
-    assert info["error_cm"] <= 2.0
-    assert _keyframes_per_curve(action) == {info["n_keys"]}
-    assert len(be.action_fcurves(action)) == len(be.action_fcurves(source))
-    # quaternion curves keyed linearly play as nlerp: close to, not equal to, the slerp figure
-    assert info["played_error_cm"] == pytest.approx(info["error_cm"], abs=0.1)
+    assert exact.result.n_keys <= info["n_keys"]
 
 
 def test_key_count_matches_keyposes_greedy_and_bezier(armature):
@@ -85,9 +85,12 @@ def test_key_count_matches_keyposes_greedy_and_bezier(armature):
     action, info = _run(obj, source, budget="COUNT", n_keys=20, method="greedy", interpolation="BEZIER")
     ex = extract(motion, Settings(method="greedy", features="positions", budget=Budget(n_keys=20)))
     assert [f - 1 for f in info["frames"]] == list(ex.result.keys)
-    assert info["error_cm"] == pytest.approx(ex.result.errors.position_max_cm, abs=0.01)
+    # Bezier with fitted tangents plays closer than keyposes' linear rebuild of the same keys
+    assert info["played_error_cm"] < ex.result.errors.position_max_cm
+    assert info["error_cm"] == pytest.approx(info["played_error_cm"], abs=0.001)
     assert _keyframes_per_curve(action) == {20}
-    assert {k.interpolation for fc in be.action_fcurves(action) for k in fc.keyframe_points} == {"BEZIER"}
+    points = [k for fc in be.action_fcurves(action) for k in fc.keyframe_points]
+    assert {k.interpolation for k in points} == {"BEZIER"} and {k.handle_left_type for k in points} == {"FREE"}
 
 
 def test_left_out_joints_and_bad_names(armature):
@@ -96,7 +99,7 @@ def test_left_out_joints_and_bad_names(armature):
     hands = "LeftHand,RightHand,LThumb,RThumb,LeftFingerBase,RightFingerBase,LeftHandIndex1,RightHandIndex1"
     _, no_hands = _run(obj, source, budget="COUNT", n_keys=12, method="uniform", exclude=hands)
     assert list(no_hands["frames"]) == list(all_joints["frames"])  # uniform ignores the poses
-    assert no_hands["error_cm"] <= all_joints["error_cm"]
+    assert no_hands["played_error_cm"] <= all_joints["played_error_cm"]
     obj.animation_data.action = source
     with pytest.raises(RuntimeError, match="no bone named Tail"):
         bpy.ops.keyposes.reduce_to_key_poses(exclude="Tail")

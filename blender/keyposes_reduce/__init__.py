@@ -336,6 +336,10 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
                                        segment_cm=segment_cm, bezier=self.interpolation == "BEZIER")
             except ValueError as exc:
                 obj.animation_data.action = source
+                if action is not None:  # an earlier search's action, over budget: not kept
+                    bpy.data.actions.remove(action)
+                    exc = ValueError(f"Blender plays the key poses over the {budget} cm budget, and a tighter "
+                                     f"search failed: {exc}; nothing written")
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
             model_err = model_cm(keys)
@@ -349,13 +353,14 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
             played_err, played_mean = reduce.max_error_cm(heads_cm[:, joints], played[:, joints] * cm)
             if budget is None or played_err <= budget:
                 break
-            if tries > MAX_RETRIES:
+            tighter = target - (played_err - budget) - 1e-4  # Blender differs from the model: ask tighter
+            if tries > MAX_RETRIES or tighter <= 0:
                 bpy.data.actions.remove(action)
                 obj.animation_data.action = source
                 self.report({"ERROR"}, f"Blender plays the key poses {played_err:.3f} cm from the action, over the "
                                        f"{budget} cm budget, after {tries} searches: nothing written")
                 return {"CANCELLED"}
-            target = target - (played_err - budget) - 1e-4  # Blender differs from the model: ask tighter
+            target = tighter
         action["keyposes"] = {
             "source_action": source.name,
             "method": self.method,

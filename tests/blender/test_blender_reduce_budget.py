@@ -105,20 +105,29 @@ def test_bezier_within_budget_and_fewer_keys(blender_addon, dance):
     assert bezier["n_keys"] < linear["n_keys"]
 
 
-def test_never_reports_success_over_budget(blender_addon, sample_bvh):
-    """A constraint Blender applies after the channels makes the model wrong: the operator must
-    not report success over the budget (it refuses, and leaves the action as it was)."""
+def test_never_reports_success_over_budget(blender_addon, sample_bvh, monkeypatch):
+    """A model of the playback that is wrong (here: one that calls every key set perfect, as a
+    constraint or driver the model cannot see would) must not end in success over the budget:
+    Blender's evaluation catches it, the tighter searches run, and nothing is written."""
     _, obj, source = _import(sample_bvh, "QUATERNION")
-    c = obj.pose.bones["LeftArm"].constraints.new("LIMIT_ROTATION")
-    c.use_limit_x = c.use_limit_y = c.use_limit_z = True
-    c.owner_space = "LOCAL"
+    module = next(m for name, m in sys.modules.items() if name.endswith("keyposes_reduce.reduce"))
+    real = module.played_heads
+
+    def blind(ch, rest_local, parents, keys, interpolation="LINEAR"):
+        return real(ch, rest_local, parents, np.arange(ch.locations.shape[0]), interpolation)
+
+    monkeypatch.setattr(module, "played_heads", blind)
     n_actions = len(bpy.data.actions)
     obj.animation_data.action = source
-    try:
+    with pytest.raises(RuntimeError, match=r"over the 1.0 cm budget|exceed"):
         bpy.ops.keyposes.reduce_to_key_poses(frame_start=2, budget="ERROR", max_error_cm=1.0, method="optimal")
-    except RuntimeError as exc:
-        assert "cm" in str(exc)
-        assert obj.animation_data.action == source and len(bpy.data.actions) == n_actions
-    else:
-        info = dict(obj.animation_data.action["keyposes"])
-        assert info["played_error_cm"] <= 1.0
+    assert obj.animation_data.action == source and len(bpy.data.actions) == n_actions
+
+
+def test_exact_without_the_library_says_how_to_install_it(blender_addon, sample_bvh, monkeypatch):
+    _, obj, source = _import(sample_bvh, "QUATERNION")
+    monkeypatch.setitem(sys.modules, "keyposes.selection.position_optimal", None)  # as if not installed
+    obj.animation_data.action = source
+    with pytest.raises(RuntimeError, match=r"needs the keyposes library in Blender's Python: .* -m pip install keyposes"):
+        bpy.ops.keyposes.reduce_to_key_poses(frame_start=2, budget="ERROR", max_error_cm=2.0, method="exact")
+    assert obj.animation_data.action == source

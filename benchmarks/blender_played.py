@@ -10,8 +10,9 @@ Writes ``benchmarks/results/blender_played.txt``. For the developer walk (CMU 02
 
 * ``linear .glb``: ``keyposes export CLIP -o K.glb --method optimal --max-error E`` (with
   ``--target blender`` where the CLI has it), imported with the add-on's "Import key poses";
-* ``cubic .glb``: the same with ``--interpolation cubic`` (the add-on's import writes the
-  file's tangents as Bezier handles: Blender's own importer drops them);
+* ``cubic .glb``: the same with ``--interpolation cubic`` (the glTF specification's target:
+  the add-on's import writes the file's tangents as Bezier handles, which Blender's own
+  importer drops);
 * ``add-on``: Blender's own BVH import (its default Euler rotations), then the add-on's
   "Reduce to key poses", method ``exact``, linear and Bezier keys.
 
@@ -67,8 +68,8 @@ def cli_export(clip: Path, out: Path, budget: float, interpolation: str) -> dict
 
     argv = ["export", str(clip), "-o", str(out), "--method", "optimal", "--max-error", str(budget),
             "--interpolation", interpolation, "--json"]
-    if "--target" in Path(export_cli.__file__).read_text():
-        argv += ["--target", "blender"]
+    if interpolation == "linear" and "--target" in Path(export_cli.__file__).read_text():
+        argv += ["--target", "blender"]  # keys budgeted on the nlerp Blender plays
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(io.StringIO()):
         code = main(argv)

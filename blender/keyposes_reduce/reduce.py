@@ -1,12 +1,13 @@
 """Key-pose reduction in NumPy alone: what the Blender add-on runs inside Blender.
 
-Why not the keyposes library itself: keyposes needs numba, scipy, scikit-learn and openTSNE,
-none of which Blender ships and all of which are heavy, platform-specific wheels to bundle in
-an extension (Blender's extension platform wants one build per OS and CPU); calling an
-installed ``keyposes`` CLI would work only where the user has installed one, and would have to
-round-trip the action through a BVH file. The selectors the add-on offers need only NumPy,
-which Blender ships, so they are re-implemented here, following the library's definitions to
-the letter (``tests/test_blender_addon.py`` checks that the keys are the library's):
+Why not the keyposes library itself for everything: keyposes needs numba, scipy, scikit-learn
+and openTSNE, none of which Blender ships and all of which are heavy, platform-specific wheels
+to bundle in an extension (Blender's extension platform wants one build per OS and CPU). The
+add-on therefore works with NumPy alone, which Blender ships, and uses the library only for the
+exact centimetre optimum, where it is installed in Blender's Python (``docs/export.md`` says
+why that one is not re-implemented). The selectors are re-implemented here, following the
+library's definitions to the letter (``tests/test_blender_reduce.py`` checks that the keys are
+the library's):
 
 * ``uniform``: ``keyposes.selection.uniform.uniform_keys``.
 * ``greedy``: ``keyposes.selection.greedy.greedy_keys`` (top-down split at the worst frame).
@@ -15,8 +16,9 @@ the letter (``tests/test_blender_addon.py`` checks that the keys are the library
   longest segment allowed, every segment by default), on the library's ``positions`` features
   (joint positions relative to the root, then the root, cm).
 * A centimetre budget is met as the library's ``fewest_keys`` (``search="bisect"``) meets
-  it, the error being the largest joint distance (cm) between the pose and its slerp rebuild
-  (rotations slerped, translations lerped between keys), keyposes' ``position_max_cm``.
+  it, the error being the largest joint distance (cm) between the pose and what Blender plays
+  from the keys (:func:`played_heads`; :func:`slerp_rebuild` is keyposes' own rebuild, kept
+  for comparison with the library).
 
 What Blender plays is modelled here too, exactly, so that a budget is met where the keys are
 played, not in a rebuild Blender does not use (:class:`Channels`, :func:`played_heads`):

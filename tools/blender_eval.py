@@ -1,6 +1,6 @@
 """Import keyposes' exports into Blender (``bpy``, headless) and read back what Blender plays.
 
-Used by ``tests/test_export_blender.py``, ``tests/test_blender_addon.py``,
+Used by ``tests/blender/test_export_blender.py``, ``tests/blender/test_blender_addon.py``,
 ``benchmarks/export_blender.py`` and ``tools/render_blender_keys.py``; runs only where ``bpy`` is
 installed (the Blender venv of ``.ci/run``).
 
@@ -39,7 +39,8 @@ def fresh_scene(fps: float):
     """An empty scene at ``round(fps)`` frames per second (``fps_base`` 1)."""
     import bpy
 
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    # the factory startup scene, keeping the preferences (an enabled extension stays enabled)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     scene = bpy.context.scene
     scene.render.fps = int(round(fps))
     scene.render.fps_base = 1.0

@@ -10,7 +10,7 @@ by Blender at every frame; where that is over the budget the search is run again
 tighter one, and the operator never reports success over budget. The result is stored on the
 new action (``action["keyposes"]``).
 
-``exact`` is the library's exact centimetre optimum (``keyposes.selection.position_optimal``):
+``exact`` is the library's exact centimetre optimum (``keyposes.selection.optimal.positions``):
 it needs keyposes installed in Blender's Python (see ``docs/export.md``). Also the operator
 "Import key poses" (:mod:`.import_keys`).
 """
@@ -148,13 +148,22 @@ def library_exact(names, parents, rest_local, ch: reduce.Channels, heads_cm, cm,
         the bones scale (the library's rebuild has no scale).
     """
     try:
+        import keyposes
         from keyposes.motion import Skeleton
         from keyposes.rotations import make_continuous, matrix_to_quat
-        from keyposes.selection.position_cost import position_model_from_arrays
-        from keyposes.selection.position_optimal import fewest_keys
     except ImportError:
         raise ValueError(f"the exact optimum needs the keyposes library in Blender's Python: "
                          f"{sys.executable} -m pip install keyposes") from None
+    try:  # keyposes 0.2 (selection.optimal package), then 0.1
+        from keyposes.selection.optimal.position_cost import position_model_from_arrays
+        from keyposes.selection.optimal.positions import fewest_keys
+    except ImportError:
+        try:
+            from keyposes.selection.position_cost import position_model_from_arrays  # type: ignore[no-redef]
+            from keyposes.selection.position_optimal import fewest_keys  # type: ignore[no-redef]
+        except ImportError:
+            raise ValueError(f"keyposes {keyposes.__version__} in Blender's Python has no exact cm optimum: "
+                             f"{sys.executable} -m pip install -U keyposes") from None
     if np.abs(ch.scales - 1.0).max() > 1e-6:
         raise ValueError("the exact optimum does not model bone scale, and this action scales bones: "
                          "choose optimal, greedy or uniform")

@@ -6,7 +6,7 @@ to bundle in an extension (Blender's extension platform wants one build per OS a
 add-on therefore works with NumPy alone, which Blender ships, and uses the library only for the
 exact centimetre optimum, where it is installed in Blender's Python (``docs/export.md`` says
 why that one is not re-implemented). The selectors are re-implemented here, following the
-library's definitions to the letter (``tests/test_blender_reduce.py`` checks that the keys are
+library's definitions to the letter (``tests/blender/test_blender_reduce.py`` checks that the keys are
 the library's):
 
 * ``uniform``: ``keyposes.selection.uniform.uniform_keys``.

@@ -49,7 +49,7 @@ def test_blender_importers_and_the_scene_rate(motion, tmp_path, set_rate):
     export(motion, KEYS, glb)
     export(motion, KEYS, usd)
     for path in (glb, usd):
-        bpy.ops.wm.read_factory_settings(use_empty=True)
+        bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # keeps the add-on enabled
         scene = bpy.context.scene
         assert scene.render.fps == 24
         if set_rate:

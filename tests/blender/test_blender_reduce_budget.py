@@ -126,7 +126,7 @@ def test_never_reports_success_over_budget(blender_addon, sample_bvh, monkeypatc
 
 def test_exact_without_the_library_says_how_to_install_it(blender_addon, sample_bvh, monkeypatch):
     _, obj, source = _import(sample_bvh, "QUATERNION")
-    monkeypatch.setitem(sys.modules, "keyposes.selection.position_optimal", None)  # as if not installed
+    monkeypatch.setitem(sys.modules, "keyposes.motion", None)  # as if keyposes were not installed
     obj.animation_data.action = source
     with pytest.raises(RuntimeError, match=r"needs the keyposes library in Blender's Python: .* -m pip install keyposes"):
         bpy.ops.keyposes.reduce_to_key_poses(frame_start=2, budget="ERROR", max_error_cm=2.0, method="exact")

@@ -31,3 +31,20 @@ def test_usd_joints_and_attributes(sample_bvh, tmp_path, end_joints):
     assert anim.GetScalesAttr().GetNumTimeSamples() == 0
     assert stage.GetTimeCodesPerSecond() == pytest.approx(motion.fps)
     assert stage.GetFramesPerSecond() == pytest.approx(motion.fps)
+
+
+def test_cli_usd_end_joints(sample_bvh, tmp_path):
+    pytest.importorskip("pxr")
+    from pxr import Usd, UsdSkel
+
+    from keyposes.cli import main
+
+    joints = {}
+    for flag in ([], ["--usd-end-joints"]):
+        out = tmp_path / f"walk{len(flag)}.usda"
+        assert main(["export", str(sample_bvh), "-o", str(out), "--method", "uniform", "--keys", "4", *flag]) == 0
+        stage = Usd.Stage.Open(str(out))
+        skel = UsdSkel.Skeleton(stage.GetDefaultPrim().GetChild("Skeleton"))
+        joints[bool(flag)] = list(skel.GetJointsAttr().Get())
+    assert not any(j.endswith("_end") for j in joints[False])
+    assert len(joints[True]) > len(joints[False]) and joints[True][:len(joints[False])] == joints[False]

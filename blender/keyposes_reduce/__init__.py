@@ -136,10 +136,11 @@ def _candidates(method, heads_cm, joints):
 def library_exact(names, parents, rest_local, ch: reduce.Channels, heads_cm, cm, joints):
     """A function ``budget -> keys``: the keyposes library's exact cm optimum on these bones.
 
-    The library rebuilds by slerp of each bone's local rotation (rest rotation times the pose
-    rotation, which slerps as the pose rotation does) and lerp of its local translation; the
-    keys are the fewest for which that rebuild is within the budget, proved. Blender plays
-    nlerp / Euler blends instead, so the caller adds keys where that is over the budget.
+    The library rebuilds each bone's local rotation (rest rotation times the pose rotation,
+    which blends as the pose rotation does) by nlerp where every bone is in quaternion mode (what
+    Blender plays), else by slerp, and lerps its local translation; the keys are the fewest for
+    which that rebuild is within the budget, proved. Euler bones play Euler blends instead, so
+    the caller adds keys where a segment is over the budget.
 
     Raises
     ------
@@ -175,7 +176,14 @@ def library_exact(names, parents, rest_local, ch: reduce.Channels, heads_cm, cm,
                         channels=tuple(("Zrotation", "Yrotation", "Xrotation") for _ in names))
     weights = np.zeros(len(names))
     weights[joints] = 1.0
-    model = position_model_from_arrays(skeleton, heads_cm, quats, weights, translations=trans)
+    # quaternion bones play nlerp in Blender: the library's nlerp rebuild is then exactly what
+    # Blender plays (nlerp commutes with the constant rest rotation); Euler bones blend their
+    # angles, which no library rebuild models here, so slerp and the repair
+    played = {"rebuild": "nlerp"} if all(m == "QUATERNION" for m in ch.modes) else {}
+    try:
+        model = position_model_from_arrays(skeleton, heads_cm, quats, weights, translations=trans, **played)
+    except TypeError:  # a keyposes without rebuild modes: slerp, repaired where Blender is over
+        model = position_model_from_arrays(skeleton, heads_cm, quats, weights, translations=trans)
     return lambda budget: fewest_keys(model, budget).keys
 
 

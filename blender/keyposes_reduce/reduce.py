@@ -400,7 +400,8 @@ def make_continuous(q) -> np.ndarray:
 def fit_tangents(key_rows, values) -> tuple[np.ndarray, np.ndarray]:
     """``keyposes.exporters._tangents.fit_tangents`` with one-frame steps: least-squares Hermite
     in- and out-slopes (units per frame) of the frames between keys, per segment and component,
-    as deviations from the chord (so never a worse fit than the straight line).
+    as deviations from the chord (so never a worse fit than the straight line); every segment's
+    2 x 2 normal equations from running sums, solved in closed form, as the library does.
 
     Parameters
     ----------
@@ -413,24 +414,31 @@ def fit_tangents(key_rows, values) -> tuple[np.ndarray, np.ndarray]:
     """
     rows = np.asarray(key_rows, dtype=np.int64)
     X = np.asarray(values, dtype=np.float64)
-    n_keys = rows.size
-    out_t, in_t = np.empty((n_keys, X.shape[1])), np.empty((n_keys, X.shape[1]))
-    for k in range(n_keys - 1):
-        r0, r1 = rows[k], rows[k + 1]
-        d = float(r1 - r0)
-        v0, v1 = X[r0], X[r1]
-        slope = (v1 - v0) / d
-        b = a = slope
-        if r1 - r0 >= 2:
-            s = (np.arange(r0 + 1, r1) - r0) / d
-            h10, h11 = s**3 - 2 * s**2 + s, s**3 - s**2
-            resid = X[r0 + 1:r1] - (v0 + s[:, None] * (v1 - v0))
-            B = np.stack([d * h10, d * h11], axis=1)
-            A = B.T @ B
-            A += 1e-9 * (np.trace(A) + 1e-300) * np.eye(2)
-            delta = np.linalg.solve(A, B.T @ resid)
-            b, a = slope + delta[0], slope + delta[1]
-        out_t[k], in_t[k + 1] = b, a
+    n = X.shape[0]
+    r0, r1 = rows[:-1], rows[1:]
+    d = (r1 - r0).astype(np.float64)
+    v0, v1 = X[r0], X[r1]
+    slope = (v1 - v0) / d[:, None]
+    t = np.arange(n)
+    seg = np.clip(np.searchsorted(rows, t, side="right") - 1, 0, rows.size - 2)
+    s = (t - r0[seg]) / d[seg]
+    b0, b1 = d[seg] * (s**3 - 2 * s**2 + s), d[seg] * (s**3 - s**2)
+    resid = X - (v0[seg] + s[:, None] * (v1 - v0)[seg])
+
+    def interior_sums(v):
+        run = np.zeros((n + 1,) + v.shape[1:])
+        np.cumsum(v, axis=0, out=run[1:])
+        return run[r1] - run[np.minimum(r0 + 1, r1)]
+
+    a00, a01, a11 = (interior_sums(v) for v in (b0 * b0, b0 * b1, b1 * b1))
+    g0, g1 = interior_sums(b0[:, None] * resid), interior_sums(b1[:, None] * resid)
+    ridge = 1e-9 * (a00 + a11 + 1e-300)
+    a00, a11 = a00 + ridge, a11 + ridge
+    inside = (d >= 2)[:, None]
+    det = np.where(inside[:, 0], a00 * a11 - a01 * a01, 1.0)[:, None]
+    out_t, in_t = np.empty((rows.size, X.shape[1])), np.empty((rows.size, X.shape[1]))
+    out_t[:-1] = slope + np.where(inside, (a11[:, None] * g0 - a01[:, None] * g1) / det, 0.0)
+    in_t[1:] = slope + np.where(inside, (a00[:, None] * g1 - a01[:, None] * g0) / det, 0.0)
     in_t[0], out_t[-1] = out_t[0], in_t[-1]
     return in_t, out_t
 

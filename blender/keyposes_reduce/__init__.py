@@ -134,7 +134,8 @@ def _candidates(method, heads_cm, joints):
 
 
 def library_exact(names, parents, rest_local, ch: reduce.Channels, heads_cm, cm, joints):
-    """A function ``budget -> keys``: the keyposes library's exact cm optimum on these bones.
+    """A function ``(budget, cubic=False) -> keys``: the keyposes library's exact cm optimum on
+    these bones (``cubic``: its fewest cubic keys, None where the library has no cubic optimum).
 
     The library rebuilds each bone's local rotation (rest rotation times the pose rotation,
     which blends as the pose rotation does) by nlerp where every bone is in quaternion mode (what
@@ -184,7 +185,17 @@ def library_exact(names, parents, rest_local, ch: reduce.Channels, heads_cm, cm,
         model = position_model_from_arrays(skeleton, heads_cm, quats, weights, translations=trans, **played)
     except TypeError:  # a keyposes without rebuild modes: slerp, repaired where Blender is over
         model = position_model_from_arrays(skeleton, heads_cm, quats, weights, translations=trans)
-    return lambda budget: fewest_keys(model, budget).keys
+    try:  # keyposes with the cubic optimum (its tangent fit is the one the Bezier handles use)
+        from keyposes.selection.optimal.cubic import fewest_cubic_keys
+    except ImportError:
+        fewest_cubic_keys = None
+
+    def keys_for(budget, cubic=False):
+        if cubic:
+            return None if fewest_cubic_keys is None else fewest_cubic_keys(model, budget).keys
+        return fewest_keys(model, budget).keys
+
+    return keys_for
 
 
 def choose_keys(method, heads_cm, joints, played_cm, *, n_keys=None, max_error_cm=None, exact=None,
@@ -203,9 +214,15 @@ def choose_keys(method, heads_cm, joints, played_cm, *, n_keys=None, max_error_c
         # the library's keys for a few budgets of its own rebuild, each repaired where Blender's
         # way of playing is over: Bezier keys play closer than linear ones, so looser linear
         # budgets are tried for them; the fewest keys win
+        candidates = [exact(factor * max_error_cm) for factor in (EXACT_FACTORS_BEZIER if bezier
+                                                                   else EXACT_FACTORS_LINEAR)]
+        if bezier:  # the library's cubic optimum: the same tangent fit, in its own channels
+            candidates.append(exact(max_error_cm, cubic=True))
         best = None
-        for factor in (EXACT_FACTORS_BEZIER if bezier else EXACT_FACTORS_LINEAR):
-            keys = reduce.repair(exact(factor * max_error_cm), max_error_cm, segment_cm)
+        for keys in candidates:
+            if keys is None:
+                continue
+            keys = reduce.repair(keys, max_error_cm, segment_cm)
             if best is None or len(keys) < len(best):
                 best = keys
         return best

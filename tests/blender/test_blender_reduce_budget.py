@@ -85,13 +85,18 @@ def test_dance_within_budget_as_blender_plays(blender_addon, dance, mode):
     err = np.linalg.norm(played - original, axis=-1).max()
     assert err <= 2.0, f"the add-on's keys play {err:.3f} cm for a 2 cm budget"
     assert info["played_error_cm"] == pytest.approx(err, abs=1e-6)
-    # the exact optimum of keyposes' slerp rebuild is kept, keys only added where Blender's
-    # way of playing a segment is over
-    lib = extract(motion, Settings(method="optimal", budget=Budget(max_error=2.0, measure="position_max_cm")))
     got = {f - 1 for f in info["frames"]}  # Blender frame f is BVH frame f - 1
-    assert len(got) >= lib.result.n_keys
     if mode == "QUATERNION":
-        assert set(lib.result.keys) <= got
+        # every bone in quaternion mode: the library's exact optimum of the nlerp rebuild, which is
+        # what Blender plays, so the repair adds (next to) nothing
+        lib = extract(motion, Settings(method="optimal", rebuild="nlerp",
+                                       budget=Budget(max_error=2.0, measure="position_max_cm")))
+        assert set(lib.result.keys) <= got and len(got) <= lib.result.n_keys + 2
+    else:
+        # Euler bones blend their angles, which moves further from the pose between keys than
+        # slerp: the library's keys are repaired, within a small factor of its count
+        lib = extract(motion, Settings(method="optimal", budget=Budget(max_error=2.0, measure="position_max_cm")))
+        assert lib.result.n_keys <= len(got) <= 2 * lib.result.n_keys
 
 
 def test_bezier_within_budget_and_fewer_keys(blender_addon, dance):

@@ -39,6 +39,8 @@ played, not in a rebuild Blender does not use (:class:`Channels`, :func:`played_
 The exact centimetre optimum (``--method optimal --max-error E``) is the library's own (see
 ``docs/export.md``: the add-on imports ``keyposes`` when it is installed in Blender's Python).
 
+A new count method is one more entry in :data:`METHODS` and one function of the same signature.
+
 This module imports no ``bpy``, so it is tested in the project's own test suite too.
 """
 

@@ -47,7 +47,8 @@ def fresh_scene(fps: float):
     """An empty scene at ``round(fps)`` frames per second (``fps_base`` 1)."""
     import bpy
 
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    # the factory startup scene, keeping the preferences (an enabled extension stays enabled)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     scene = bpy.context.scene
     scene.render.fps = int(round(fps))
     scene.render.fps_base = 1.0

@@ -37,6 +37,9 @@ def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
                         "or blender (its glTF and FBX importers play quaternion keys as nlerp): chooses the default "
                         "--rebuild (for an .fbx and spec: euler, as FBX plays its Euler curves), so that the errors "
                         "and a --max-error budget hold where the keys are played")
+    p.add_argument("--usd-end-joints", action="store_true",
+                   help="USD: also write a leaf joint <joint>_end per End Site (importers make bones and "
+                        "F-curves of them; default: the file's joints only)")
     # None: not given, resolved from --target by resolve_rebuild (or _options.settings)
     p.set_defaults(rebuild=None)
 
@@ -71,7 +74,8 @@ def write(motion: Motion, keys, args: argparse.Namespace) -> dict:
     ``--max-error`` budget on the largest joint error (keys chosen with another ``--rebuild``),
     a one-line warning says so and how to choose keys that hold in FBX.
     """
-    fields = export(motion, keys, args.export, interpolation=args.interpolation, target=args.target)
+    fields = export(motion, keys, args.export, interpolation=args.interpolation, target=args.target,
+                    usd_end_joints=getattr(args, "usd_end_joints", False))
     if "warning" in fields:
         o.say(f"keyposes: warning: {fields['export']}: {fields['warning']}")
     budget = getattr(args, "max_error", None)

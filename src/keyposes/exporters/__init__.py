@@ -222,7 +222,8 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear", target:
     return path
 
 
-def export(motion: Motion, keys, path, *, interpolation: str = "linear", target: str = "spec") -> dict:
+def export(motion: Motion, keys, path, *, interpolation: str = "linear", target: str = "spec",
+           usd_end_joints: bool = False) -> dict:
     """Write the key poses of ``motion`` to ``path``, format chosen by the suffix.
 
     Parameters
@@ -244,6 +245,11 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear", target:
         and USD; for FBX, whose rotations are Euler curves, the ``euler`` channel rebuild) or
         of nlerp (``"blender"``, its glTF and FBX importers alike) for linear keys. The file is
         the same.
+    usd_end_joints : bool
+        USD only: also write a leaf joint ``<joint>_end`` per ``End Site``. By default the
+        skeleton holds the file's joints only, so an importer makes a bone and an F-curve
+        only for what the file has (glTF always has the end nodes: they give the last
+        bones their length).
 
     Returns
     -------
@@ -291,7 +297,7 @@ def export(motion: Motion, keys, path, *, interpolation: str = "linear", target:
     elif is_usd:
         from keyposes.exporters._usd import usd_bytes
 
-        data = usd_bytes(poses, suffix=suffix, meta=meta)  # type: ignore[arg-type]
+        data = usd_bytes(poses, suffix=suffix, meta=meta, end_joints=usd_end_joints)  # type: ignore[arg-type]
     else:
         from keyposes.exporters._gltf import gltf_bytes, markers_gltf, skeleton_gltf
 

@@ -75,6 +75,7 @@ def build_c3d(
     analog_words: int = 0,
     extra_params: bytes = b"",
     used: int | None = None,
+    numbers: dict | None = None,
 ) -> bytes:
     """A C3D file holding ``points`` (n_frames, n_points, 3).
 
@@ -82,6 +83,10 @@ def build_c3d(
     ``storage`` "float" writes float32 (scale stored negative), "int" scaled int16.
     ``header_frames`` / ``frames_param`` override what the header and POINT:FRAMES declare;
     ``analog_words`` zero-valued analog samples are appended to each frame.
+    ``numbers`` replaces what a numeric parameter holds, by ``"GROUP:NAME"`` (``POINT:USED``,
+    ``POINT:SCALE``, ``POINT:RATE``, ``POINT:FRAMES``, ``ANALOG:USED``, ``ANALOG:RATE``): an
+    int is stored as int16, a float as a real (NaN and infinities included), so any count
+    can be re-typed; the frames are still written for the real number of points.
     """
     pts = np.asarray(points, dtype=np.float64)
     n_frames, n_points = pts.shape[:2]
@@ -90,17 +95,28 @@ def build_c3d(
     labels = labels if labels is not None else [f"P{i}" for i in range(n_points)]
     e = ">" if processor == "mips" else "<"
 
+    given = dict(numbers or {})
+
+    def number(key: str, default):
+        return given.pop(key, default)
+
     records = _record("POINT", -1, b"", processor) + _record("ANALOG", -2, b"", processor)
-    records += param("USED", 1, n_points if used is None else used, processor)
-    records += param("SCALE", 1, float(stored_scale), processor)
-    records += param("RATE", 1, float(rate), processor)
-    records += param("FRAMES", 1, n_frames if frames_param is None else frames_param, processor)
+    records += param("USED", 1, number("POINT:USED", n_points if used is None else used), processor)
+    records += param("SCALE", 1, number("POINT:SCALE", float(stored_scale)), processor)
+    records += param("RATE", 1, number("POINT:RATE", float(rate)), processor)
+    records += param("FRAMES", 1, number("POINT:FRAMES", n_frames if frames_param is None else frames_param),
+                     processor)
     if labels:
         records += param("LABELS", 1, list(labels), processor)
     if units is not None:
         records += param("UNITS", 1, units, processor)
-    records += param("USED", 2, 1 if analog_words else 0, processor)
-    records += param("RATE", 2, float(rate * analog_words), processor)
+    records += param("USED", 2, number("ANALOG:USED", 1 if analog_words else 0), processor)
+    records += param("RATE", 2, number("ANALOG:RATE", float(rate * analog_words)), processor)
+    for key in list(given):  # any other POINT parameter (DATA_START, LONG_FRAMES, ...)
+        group, name = key.split(":")
+        if group != "POINT":
+            raise ValueError(f"numbers: {key} is not a parameter this builder writes")
+        records += param(name, 1, given.pop(key), processor)
     records += extra_params
     records += b"\x00\x00"  # terminator
     n_param_blocks = (4 + len(records) + 511) // 512

@@ -53,13 +53,15 @@ def decode_floats(raw: np.ndarray | bytes, processor: int) -> np.ndarray:
         ``(-1)^s * 0.1m * 2^(e - 128)`` with a hidden leading bit, stored as two
         little-endian 16-bit words, high word first. It has no infinities or NaNs;
         exponent 0 with the sign set is the VAX "reserved operand", decoded as NaN
-        (so that callers refuse or drop it like any other non-finite value).
+        (so that callers refuse or drop it like any other non-finite value). IEEE
+        signalling NaNs come back as quiet NaNs, without a warning.
     """
     buf = np.frombuffer(raw, dtype=np.uint8) if isinstance(raw, bytes | bytearray | memoryview) else raw
-    if processor == 84:
-        return buf.view("<f4").astype(np.float64)
-    if processor == 86:
-        return buf.view(">f4").astype(np.float64)
+    if processor in (84, 86):
+        # A signalling NaN makes the float32 -> float64 cast raise the "invalid" flag (a
+        # RuntimeWarning); it decodes to a quiet NaN, which is what a gap is meant to be.
+        with np.errstate(invalid="ignore"):
+            return buf.view("<f4" if processor == 84 else ">f4").astype(np.float64)
     words = buf.view("<u2").reshape(-1, 2).astype(np.uint32)
     bits = (words[:, 0] << 16) | words[:, 1]  # high word first
     sign = (bits >> 31).astype(bool)

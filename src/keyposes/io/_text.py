@@ -20,6 +20,7 @@ from keyposes.errors import FormatError
 __all__ = [
     "MAX_DEPTH",
     "MAX_INT_DIGITS",
+    "MAX_JOINTS",
     "line_of_offset",
     "parse_float",
     "parse_int",
@@ -34,6 +35,13 @@ __all__ = [
 #: Python's recursion limit of 1000. The ASF reader uses the same limit, so every skeleton
 #: it returns can be written as BVH and read back.
 MAX_DEPTH = 256
+
+#: Most joints (BVH, End Sites not counted) or bones (ASF) a reader accepts. Real skeletons
+#: have 20 to about 200 (CMU 31, MakeHuman 163 with fingers and face); 10,000 leaves room
+#: for any rig while keeping a hostile header to a fraction of a second: the hierarchy is
+#: parsed token by token in Python, about 20 us a joint, some 20 times slower per byte than
+#: the motion block (measured in ``docs/reliability.md``, "Limits").
+MAX_JOINTS = 10_000
 
 #: Longest integer a reader parses: 18 digits fit in an int64 and cost nothing to convert.
 MAX_INT_DIGITS = 18

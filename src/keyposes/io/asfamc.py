@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from keyposes.errors import FormatError
-from keyposes.io._text import MAX_DEPTH, line_of_offset, parse_float, parse_int, quote, read_regular_file
+from keyposes.io._text import MAX_DEPTH, MAX_JOINTS, line_of_offset, parse_float, parse_int, quote, read_regular_file
 from keyposes.motion import Motion, Skeleton
 from keyposes.rotations import euler_to_quat, quat_conj, quat_mul, quat_to_euler
 
@@ -251,6 +251,9 @@ def read_asf(asf_path) -> AsfSkeleton:
                     bone.axis = np.zeros(3)
                 if bone.name in bones or bone.name == "root":
                     raise FormatError(f"bone {_quote(bone.name)} defined twice", path=path, line=bone.line)
+                if len(bones) >= MAX_JOINTS:
+                    raise FormatError(f"more than {MAX_JOINTS} bones; at most {MAX_JOINTS} are read "
+                                      "(real skeletons have a few hundred at most)", path=path, line=bone.line)
                 bones[bone.name] = bone
                 bone = None
             elif bone is None:

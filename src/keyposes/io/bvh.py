@@ -32,6 +32,7 @@ from keyposes.io._atomic import atomic_write_text
 from keyposes.io._text import (
     MAX_DEPTH,
     MAX_INT_DIGITS,
+    MAX_JOINTS,
     line_of_offset,
     parse_float,
     parse_int,
@@ -257,6 +258,9 @@ def _parse_header(lines: list[str], path: str):
             raise FormatError(f"{keyword} nested {len(stack)} levels deep; at most {MAX_DEPTH} are read "
                               "(no skeleton is that deep: the braces are probably wrong)",
                               path=path, line=keyword_line)
+        if len(names) >= MAX_JOINTS:
+            raise FormatError(f"more than {MAX_JOINTS} joints; at most {MAX_JOINTS} are read "
+                              "(real skeletons have a few hundred at most)", path=path, line=keyword_line)
         # The name is the rest of the line (names with spaces exist); '{' may end it.
         words = tok.rest_of_line()
         brace_on_line = bool(words) and words[-1] == "{"

@@ -109,7 +109,10 @@ def _warn(path: str, offset: int, message: str, category: type[Warning] = C3DWar
 
 
 def _first(layout: Layout, group: str, name: str) -> tuple[float, int] | None:
-    """First value of a numeric parameter and the offset of its data (int16 as unsigned)."""
+    """First value of a numeric parameter and the offset of its data (int16 as unsigned).
+
+    Any float comes back (NaN and infinities included): a count goes through :func:`_count`.
+    """
     p = layout.param(group, name)
     if p is None or p.type == -1 or not p.data:
         return None
@@ -117,6 +120,27 @@ def _first(layout: Layout, group: str, name: str) -> tuple[float, int] | None:
     if p.type == 2 and value < 0:
         value += 65536  # counts above 32767 written into the signed 16-bit word
     return value, p.offset
+
+
+#: Most 3-D points read: the largest count the header's 16-bit word (and an int16
+#: ``POINT:USED``) can hold. Real files hold a few hundred at most; a real-typed
+#: ``POINT:USED`` may say more and is refused.
+MAX_MARKERS = 65535
+
+
+def _count(layout: Layout, group: str, name: str, low: int, high: int) -> tuple[int, int] | None:
+    """A count parameter as an int in ``[low, high]`` and its offset, or None when absent.
+
+    C3D lets any parameter be stored as a real (type 4), so a count can arrive as NaN, an
+    infinity, a negative or a fraction: each is refused naming the parameter and its offset.
+    """
+    got = _first(layout, group, name)
+    if got is None:
+        return None
+    value, offset = got
+    if not (math.isfinite(value) and value == int(value) and low <= value <= high):
+        raise C3DLayoutError(f"{group}:{name} is {value:g}, expected a whole number from {low} to {high}", offset)
+    return int(value), offset
 
 
 def _motion(layout: Layout, data: bytes, path: str, length_unit, allow_truncated: bool) -> Motion:
@@ -127,9 +151,9 @@ def _motion(layout: Layout, data: bytes, path: str, length_unit, allow_truncated
     head = layout.header
     proc = layout.processor
 
-    used = _first(layout, "POINT", "USED")
-    n_points = int(used[0]) if used is not None else head["n_points"]
-    if n_points == 0:
+    used = _count(layout, "POINT", "USED", 0, MAX_MARKERS)
+    n_points = used[0] if used is not None else head["n_points"]
+    if n_points <= 0:
         if used is not None:
             raise C3DLayoutError("the file holds no 3-D points (POINT:USED is 0)", used[1])
         raise C3DLayoutError("the file holds no 3-D points (the header's point count is 0, no POINT:USED)", 2)
@@ -147,16 +171,23 @@ def _motion(layout: Layout, data: bytes, path: str, length_unit, allow_truncated
     # Analog samples share each frame; they are skipped, but their count sets the frame size.
     # The parameters (ANALOG:USED channels at ANALOG:RATE) win over the header's word, as in ezc3d.
     analog_words = head["n_analog_words"]
-    a_used, a_rate = _first(layout, "ANALOG", "USED"), _first(layout, "ANALOG", "RATE")
+    a_used, a_rate = _count(layout, "ANALOG", "USED", 0, 65535), _first(layout, "ANALOG", "RATE")
     if a_used is not None and a_rate is not None and math.isfinite(a_rate[0]) and a_rate[0] >= 0:
-        analog_words = int(a_used[0]) * int(a_rate[0] / rate)
+        per_frame = a_rate[0] / rate  # analog samples per point frame
+        if not per_frame <= 65535:
+            raise C3DLayoutError(
+                f"ANALOG:RATE is {a_rate[0]:g} Hz against a point rate of {rate:g} Hz: {per_frame:g} analog "
+                "samples a frame, expected at most 65535",
+                a_rate[1],
+            )
+        analog_words = a_used[0] * int(per_frame)
     value_bytes = 2 if scale > 0 else 4
     frame_bytes = (4 * n_points + analog_words) * value_bytes
 
     data_start = head["data_start"]
     if data_start == 0:
-        ds = _first(layout, "POINT", "DATA_START")
-        data_start = int(ds[0]) if ds is not None else 0
+        ds = _count(layout, "POINT", "DATA_START", 1, 65535)
+        data_start = ds[0] if ds is not None else 0
     data_offset = (data_start - 1) * 512
     if data_start <= 0 or data_offset <= layout.param_offset:
         raise C3DLayoutError(
@@ -214,11 +245,14 @@ def _frame_count(
     """Reconcile ``POINT:FRAMES``, the header and the file length (see the module docstring)."""
     head = layout.header
     declared: dict[str, int] = {}
-    frames_p = _first(layout, "POINT", "FRAMES")
-    long_p = _first(layout, "POINT", "LONG_FRAMES")
+    # POINT:LONG_FRAMES is a real in the files that have it (counts past 65535), and some
+    # writers store POINT:FRAMES as a real too; 0 in either means "not given" and leaves the
+    # count to the header.
+    frames_p = _count(layout, "POINT", "FRAMES", 0, 2**31 - 1)
+    long_p = _count(layout, "POINT", "LONG_FRAMES", 0, 2**31 - 1)
     for name, p in (("POINT:LONG_FRAMES", long_p), ("POINT:FRAMES", frames_p)):
-        if p is not None and math.isfinite(p[0]) and p[0] >= 1 and p[0] == int(p[0]):
-            declared[name] = int(p[0])
+        if p is not None and p[0] >= 1:
+            declared[name] = p[0]
     if head["last_frame"] >= head["first_frame"]:
         declared["header"] = head["last_frame"] - head["first_frame"] + 1
     if not declared:
@@ -283,15 +317,24 @@ def _unit(text: str, path: str, offset: int) -> tuple[str, float]:
 
 
 def _unique_labels(labels: list[str], n_markers: int) -> list[str]:
-    names, seen = [], set()
+    """One unique name per marker: a repeat of ``A`` becomes ``A_2``, ``A_3``, ...
+
+    The next suffix to try is kept per label, so n repeats cost O(n), not O(n^2).
+    """
+    names: list[str] = []
+    seen: set[str] = set()
+    next_suffix: dict[str, int] = {}
     for i in range(n_markers):
         base = labels[i].strip() if i < len(labels) else ""
         name = base or f"M{i + 1:03d}"
         # Repeated labels would make "Marker.X" column names ambiguous.
-        k = 2
-        while name in seen:
-            name = f"{base or 'M'}_{k}"
-            k += 1
+        if name in seen:
+            stem = base or "M"
+            k = next_suffix.get(stem, 2)
+            while f"{stem}_{k}" in seen:
+                k += 1
+            name = f"{stem}_{k}"
+            next_suffix[stem] = k + 1
         seen.add(name)
         names.append(name)
     return names

@@ -164,7 +164,9 @@ def test_round_trip_property(tmp_path, n_frames, n_points, processor, storage, a
     rng = np.random.default_rng(seed)
     res = np.where(rng.random((n_frames, n_points)) < 0.2, -1.0, 0.0)
     path = _write(tmp_path, build_c3d(pts, processor=processor, storage=storage, residuals=res, analog_words=analog))
-    m = read_c3d(path)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "[^\n]*markers never seen", C3DWarning)  # a marker missing in every frame
+        m = read_c3d(path)
     got = m.values.reshape(pts.shape)
     assert (np.isnan(got).all(axis=2) == (res < 0)).all()
     expected = pts.astype(np.float32) if storage == "float" else np.rint(pts / 0.1) * np.float32(0.1)

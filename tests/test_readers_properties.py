@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 
 from keyposes.errors import FormatError
 from keyposes.io import read
+from keyposes.io._limits import MAX_LENGTH_CM
 from keyposes.motion import Motion
 
 SETTINGS = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -67,6 +68,7 @@ def bvh_file(draw):
     lines = ["HIERARCHY"]
     depth = 0
     n_channels = 0
+    is_length: list[bool] = []  # per column: a position channel
     for j in range(n):
         if j > 0:
             close = draw(st.integers(0, depth - 1)) if depth > 1 else 0
@@ -76,11 +78,12 @@ def bvh_file(draw):
         lines.append("{")
         depth += 1
         off = [draw(token) for _ in range(3)]
-        valid &= all(_is_number(t) for t in off)
+        valid &= all(_is_number(t) and _length_ok(t) for t in off)
         lines.append("OFFSET " + " ".join(off))
         chans = draw(st.permutations(CHANNELS).flatmap(lambda p: st.integers(0, 6).map(lambda k: p[:k])))
         lines.append(f"CHANNELS {len(chans)} " + " ".join(chans))
         n_channels += len(chans)
+        is_length += ["position" in c.lower() for c in chans]
         if draw(st.booleans()):
             lines += ["End Site", "{", "OFFSET 0 1 0", "}"]
     lines += ["}"] * depth
@@ -90,12 +93,18 @@ def bvh_file(draw):
     rows = []
     for _ in range(n_frames):
         row = [draw(token) for _ in range(n_channels)]
-        valid &= all(_is_number(t) for t in row)
+        valid &= all(_is_number(t) and (not length or _length_ok(t)) for t, length in zip(row, is_length, strict=True))
         rows.append(row)
         lines.append(" ".join(row))
     valid &= declared == n_frames and n_channels > 0
     expected = np.array([[float(t) for t in r] for r in rows]).reshape(n_frames, n_channels) if valid else None
     return "\n".join(lines) + "\n", expected
+
+
+def _length_ok(t: str) -> bool:
+    """Within the readers' length limit whatever unit is detected (at most 100 cm a unit);
+    a length past it may be refused (``keyposes.io._limits``), so its file is not checked exactly."""
+    return abs(float(t)) * 100 <= MAX_LENGTH_CM
 
 
 def _is_number(t: str) -> bool:
@@ -202,7 +211,11 @@ def test_any_finite_amc_numbers_are_read(values, header):
     v = values
     amc = f"{header}\n1\nroot {' '.join(v[:6])}\na {' '.join(v[6:9])}\nb {v[9]}\n"
     got = outcome({".asf": ASF.encode(), ".amc": amc.encode()})
-    # radians beyond 3e306 overflow in degrees and are refused by name; all else reads
-    if header == ":DEGREES" or all(abs(float(x)) < 1e300 for x in v[3:]):
+    # radians beyond 3e306 overflow in degrees and are refused by name, and so are root
+    # translations past the length limit (this ASF: 2.54 / 0.45 cm a unit); all else reads
+    too_long = any(abs(float(x)) * 2.54 / 0.45 > MAX_LENGTH_CM for x in v[:3])
+    if too_long:
+        assert isinstance(got, FormatError) and "root translation" in str(got), got
+    elif header == ":DEGREES" or all(abs(float(x)) < 1e300 for x in v[3:]):
         assert isinstance(got, Motion), got
         np.testing.assert_array_equal(got.values[0, :3], [float(x) for x in v[:3]])

@@ -44,6 +44,9 @@ class Clip:
         positions from rebuilt channels.
     cm_per_unit : float
         Centimetres per file length unit of the position channels and offsets.
+    unseen : tuple of str
+        Marker data: the markers of the file with no sample in these frames, left out of
+        every array here (so of every error); empty for skeletal data.
     """
 
     channels: np.ndarray
@@ -55,6 +58,7 @@ class Clip:
     start: int = 0
     skeleton: Skeleton | None = None
     cm_per_unit: float = 1.0
+    unseen: tuple[str, ...] = ()
 
     @property
     def n_frames(self) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from keyposes.clip import Clip
+from keyposes.errors import FormatError
 from keyposes.kinematics import positions_and_quaternions
 from keyposes.motion import ROTATION_CHANNELS, Motion
 from keyposes.rotations import euler_filter, make_continuous, unwrap_degrees
@@ -124,7 +125,9 @@ def make_clip(motion: Motion, *, keep_reference_frame: bool = False, start=None,
         joint positions in cm; ``quaternions``: local joint rotations made sign-continuous;
         ``start``: file index of the first frame used. For marker data, ``channels`` are the
         marker coordinates (file units) and ``positions`` the markers in cm, both gap-filled
-        by linear interpolation over time (ends held), and ``quaternions`` is ``None``.
+        by linear interpolation over time (ends held), and ``quaternions`` is ``None``; a
+        marker with no sample in the frames used is left out of every array and named in
+        ``unseen``.
 
     Examples
     --------
@@ -135,14 +138,23 @@ def make_clip(motion: Motion, *, keep_reference_frame: bool = False, start=None,
     """
     lo, hi = frames_used(motion, keep_reference_frame=keep_reference_frame, start=start, stop=stop)
     sub = motion.frames(lo, hi)
+    unseen: tuple[str, ...] = ()
     if motion.skeleton is None:
-        channels = fill_gaps(sub.values)
+        all_names = tuple(motion.markers) if motion.markers is not None else tuple(
+            f"marker{i}" for i in range(sub.values.shape[1] // 3)
+        )
+        # A marker with no sample in the frames used cannot be measured: it is left out (the
+        # errors are over the markers seen) and named in Clip.unseen and the record.
+        seen = np.isfinite(sub.values.reshape(sub.n_frames, -1, 3)).all(axis=2).any(axis=0)
+        if not seen.any():
+            raise FormatError(f"no marker has a sample in frames {lo} to {hi - 1}: nothing to measure",
+                              path=motion.source)
+        unseen = tuple(n for n, s in zip(all_names, seen, strict=True) if not s)
+        names = tuple(n for n, s in zip(all_names, seen, strict=True) if s)
+        channels = fill_gaps(sub.values[:, np.repeat(seen, 3)])
         rotation_columns = np.zeros(channels.shape[1], dtype=bool)
         positions = channels.reshape(channels.shape[0], -1, 3) * motion.cm_per_unit
         quaternions = None
-        names = tuple(motion.markers) if motion.markers is not None else tuple(
-            f"marker{i}" for i in range(positions.shape[1])
-        )
     else:
         channels = unwrapped_channels(sub)
         rotation_columns = motion.skeleton.rotation_columns()
@@ -160,4 +172,5 @@ def make_clip(motion: Motion, *, keep_reference_frame: bool = False, start=None,
         start=lo,
         skeleton=motion.skeleton,
         cm_per_unit=float(motion.cm_per_unit),
+        unseen=unseen,
     )

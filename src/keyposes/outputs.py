@@ -9,7 +9,9 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,12 +28,14 @@ from keyposes.result import TABLE_COLUMNS, Extraction, Result
 
 __all__ = [
     "OUTPUT_SUFFIXES",
+    "NotFiniteWarning",
     "comparison_csv",
     "comparison_table",
     "dumps",
     "extraction_outputs",
     "info_line",
     "is_output",
+    "json_ready",
     "keys_line",
     "numbering_note",
     "point_word",
@@ -78,23 +82,47 @@ def keys_line(r: Result, meta: Mapping[str, Any] | None = None) -> str:
     return f"key frames ({numbering_note(r.format, meta)}): {' '.join(map(str, r.keys))}"
 
 
-def _default(o: Any) -> Any:
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Mapping):
-        return dict(o)
-    if isinstance(o, tuple):
-        return list(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+class NotFiniteWarning(UserWarning):
+    """A record held numbers that are not finite (an infinite rate, a NaN error): written as JSON null."""
+
+
+def json_ready(obj: Any, where: str = "") -> tuple[Any, list[str]]:
+    """``obj`` with NumPy scalars and arrays as Python numbers and lists, mappings as dicts,
+    tuples as lists, and every non-finite float as ``None``; and the dotted keys of those
+    (``errors.mae``, ``clips[0].fps``), so that the caller can say which were nulled."""
+    nulled: list[str] = []
+
+    def walk(o: Any, at: str) -> Any:
+        if isinstance(o, np.generic):
+            o = o.item()
+        elif isinstance(o, np.ndarray):
+            o = o.tolist()
+        if isinstance(o, float):
+            if math.isfinite(o):
+                return o
+            nulled.append(at or "(the value)")
+            return None
+        if isinstance(o, Mapping):
+            return {k: walk(v, f"{at}.{k}" if at else str(k)) for k, v in o.items()}
+        if isinstance(o, list | tuple):
+            return [walk(v, f"{at}[{i}]") for i, v in enumerate(o)]
+        return o
+
+    return walk(obj, where), nulled
 
 
 def dumps(obj: Any) -> str:
-    """``obj`` as indented JSON (NaN refused, NumPy scalars and arrays as numbers and lists)."""
-    return json.dumps(obj, indent=2, allow_nan=False, default=_default)
+    """``obj`` as indented JSON, NumPy scalars and arrays as numbers and lists.
+
+    JSON has no infinities or NaN: a non-finite number is written as ``null`` and a
+    :class:`NotFiniteWarning` names it (one line), never a ``ValueError`` mid-output.
+    """
+    ready, nulled = json_ready(obj)
+    if nulled:
+        shown = ", ".join(nulled[:5]) + (f" and {len(nulled) - 5} more" if len(nulled) > 5 else "")
+        warnings.warn(f"{len(nulled)} number{'s' if len(nulled) != 1 else ''} not finite, written as null: {shown}",
+                      NotFiniteWarning, stacklevel=2)
+    return json.dumps(ready, indent=2, allow_nan=False)
 
 
 def info_line(s: Mapping[str, Any]) -> str:

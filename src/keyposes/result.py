@@ -136,6 +136,10 @@ class Result:
     embedding_params : mapping or None
         Every setting the embedding ran with (defaults filled in).
     embedding_seconds : float or None
+    joint_budgets : mapping or None
+    markers_never_seen : tuple of str
+        Marker data: the markers with no sample in the frames used, left out of every error
+        (the record's ``markers_never_seen``, present only when there are some).
     """
 
     source: str | None
@@ -155,9 +159,11 @@ class Result:
     embedding_params: Mapping[str, Any] | None = None
     embedding_seconds: float | None = None
     joint_budgets: Mapping[str, Any] | None = None
+    markers_never_seen: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "keys", tuple(int(k) for k in self.keys))
+        object.__setattr__(self, "markers_never_seen", tuple(self.markers_never_seen))
         if self.joint_budgets is not None:
             object.__setattr__(self, "joint_budgets", Options(self.joint_budgets))
         object.__setattr__(self, "frames_used", tuple(int(f) for f in self.frames_used))
@@ -235,6 +241,8 @@ class Result:
             "cm_per_unit": self.cm_per_unit,
             "seconds": self.seconds,
             "settings": s.to_dict(),
+            # only when there are some, so that every other record keeps its keys
+            **({"markers_never_seen": list(self.markers_never_seen)} if self.markers_never_seen else {}),
         }
 
     @classmethod
@@ -260,6 +268,7 @@ class Result:
             length_unit=d["length_unit"], cm_per_unit=d["cm_per_unit"], seconds=d["seconds"],
             embedding_params=emb, embedding_seconds=params.get("embedding_seconds") if emb is not None else None,
             joint_budgets=params.get("joint_budgets"),
+            markers_never_seen=tuple(d.get("markers_never_seen", ())),
         )
 
     @classmethod
@@ -267,16 +276,20 @@ class Result:
            seconds: float, embedding_seconds: float | None = None) -> Result:
         """The result of ``keys`` (clip rows) on ``clip`` of ``motion``."""
         embeds = settings.embeds
+        channel_names = motion.channel_names
+        if clip.unseen:  # the clip's columns are the seen markers' only
+            channel_names = tuple(f"{m}.{axis}" for m in clip.joint_names for axis in "XYZ")
         return cls(
             source=motion.source, format=motion.format, n_frames=motion.n_frames,
             frames_used=(clip.start, clip.start + clip.n_frames - 1), reference_frame=motion.reference_frame,
             fps=motion.fps, method=settings.method, embedding=settings.embedding if embeds else None,
             keys=tuple(int(k) + clip.start for k in keys),
-            errors=Errors.from_evaluation(ev, clip, motion.channel_names), settings=settings,
+            errors=Errors.from_evaluation(ev, clip, channel_names), settings=settings,
             length_unit=motion.length_unit, cm_per_unit=motion.cm_per_unit, seconds=seconds,
             embedding_params=settings.embedding_params() if embeds else None,
             embedding_seconds=embedding_seconds if embeds else None,
             joint_budgets=joint_budgets(clip, settings),
+            markers_never_seen=clip.unseen,
         )
 
 

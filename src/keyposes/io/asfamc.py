@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from keyposes.errors import FormatError
+from keyposes.errors import FormatError, SettingsError
+from keyposes.io._limits import MAX_LENGTH_CM, first_too_long, frame_time_problem
 from keyposes.io._text import MAX_DEPTH, MAX_JOINTS, line_of_offset, parse_float, parse_int, quote, read_regular_file
 from keyposes.motion import Motion, Skeleton
 from keyposes.rotations import euler_to_quat, quat_conj, quat_mul, quat_to_euler
@@ -80,6 +81,8 @@ class AsfSkeleton:
         ``"deg"`` or ``"rad"``, for ``axis`` / ``orientation`` values.
     units : dict
         The ``:units`` section as read.
+    lines : dict of str to int
+        The line of each segment's definition (``"root"``: its ``:root`` line), for messages.
     """
 
     skeleton: Skeleton
@@ -90,6 +93,7 @@ class AsfSkeleton:
     length_scale: float
     angle_unit: str
     units: dict
+    lines: dict = field(default_factory=dict)
 
 
 # Bytes no text file holds: C0 controls other than tab, line feed, vertical tab, form
@@ -399,6 +403,7 @@ def read_asf(asf_path) -> AsfSkeleton:
         length_scale=length,
         angle_unit=angle_unit,
         units=units,
+        lines={"root": root["line"], **{name: b.line for name, b in bones.items()}},
     )
 
 
@@ -508,6 +513,9 @@ def read_asfamc(asf_path, amc_path, *, length_unit=None, frame_time: float = 1.0
     from keyposes.units import UnitDetection, rest_extent
 
     name, cm = _length_unit(asf.length_scale, length_unit)
+    _check_lengths(asf, values, frame_lines, first, cm, str(asf_path), amc)
+    if (problem := frame_time_problem(float(frame_time))) is not None:
+        raise SettingsError(f"{amc}: frame_time: {problem}")
     extent = rest_extent(skeleton)
     detection = UnitDetection(name, cm, "given" if length_unit is not None else "stated", "high",
                               extent=extent, height_cm=extent * cm)
@@ -529,6 +537,32 @@ def read_asfamc(asf_path, amc_path, *, length_unit=None, frame_time: float = 1.0
             "length_unit_detection": detection.as_dict(),
         },
     )
+
+
+def _check_lengths(asf: AsfSkeleton, values, frame_lines, first: int, cm_per_unit: float, asf_path: str,
+                   amc_path: str) -> None:
+    """Refuse a bone or root translation past :data:`~keyposes.io._limits.MAX_LENGTH_CM`, at its line."""
+    sk = asf.skeleton
+
+    def refuse(what: str, value: float, path: str, line) -> FormatError:
+        return FormatError(f"{what} is {value:g} file units, {value * cm_per_unit:g} cm: more than "
+                           f"{MAX_LENGTH_CM:g} cm, beyond any capture", path=path, line=line)
+
+    bad = first_too_long(sk.offsets, cm_per_unit)
+    if bad is not None:
+        j = bad[0]
+        segment = asf.order[sk.parents[j]] if j > 0 else "root"  # a joint's offset is its parent bone
+        raise refuse(f"{_quote(segment)}: direction * length", float(sk.offsets[bad]), asf_path,
+                     asf.lines.get(segment))
+    for j, offset in sk.end_sites:
+        bad = first_too_long(offset, cm_per_unit)
+        if bad is not None:
+            raise refuse(f"{_quote(asf.order[j])}: direction * length", float(offset[bad]), asf_path,
+                         asf.lines.get(asf.order[j]))
+    bad = first_too_long(values[:, :3], cm_per_unit)  # the root's translation channels
+    if bad is not None:
+        raise refuse(f"the root translation of frame {first + bad[0]}", float(values[bad]), amc_path,
+                     frame_lines[bad[0]])
 
 
 def _convert(asf: AsfSkeleton, data, values, starts, to_deg) -> None:

@@ -29,6 +29,7 @@ import numpy as np
 
 from keyposes.errors import FormatError
 from keyposes.io._atomic import atomic_write_text
+from keyposes.io._limits import MAX_LENGTH_CM, first_too_long, frame_time_problem
 from keyposes.io._text import (
     MAX_DEPTH,
     MAX_INT_DIGITS,
@@ -116,7 +117,7 @@ def read_bvh(path, *, length_unit=None, allow_truncated: bool = False) -> Motion
 
     path = os.fspath(path)
     lines = _read_lines(path)
-    skeleton, frames_declared, frame_time, data_start = _parse_header(lines, path)
+    skeleton, frames_declared, frame_time, data_start, offset_lines = _parse_header(lines, path)
     values = _parse_motion(
         lines, data_start, skeleton.n_channels, frames_declared, path, allow_truncated=allow_truncated
     )
@@ -126,6 +127,7 @@ def read_bvh(path, *, length_unit=None, allow_truncated: bool = False) -> Motion
         skeleton = dataclasses.replace(skeleton, additive_positions=reading["additive"])
         meta["position_channels"] = {k: v for k, v in reading.items() if k != "additive"}
     detection = resolve_length_unit_detail(length_unit, skeleton=skeleton, path=path)
+    _check_lengths(skeleton, values, detection.cm_per_unit, offset_lines, lines, data_start, path)
     meta["length_unit_detection"] = detection.as_dict()
     return Motion(
         values=values,
@@ -138,6 +140,35 @@ def read_bvh(path, *, length_unit=None, allow_truncated: bool = False) -> Motion
         reference_frame=detect_reference_frame(values, skeleton),
         meta=meta,
     )
+
+
+def _check_lengths(skeleton: Skeleton, values: np.ndarray, cm_per_unit: float, offset_lines, lines, data_start,
+                   path: str) -> None:
+    """Refuse an offset or position channel past :data:`~keyposes.io._limits.MAX_LENGTH_CM`, at its line.
+
+    ``offset_lines`` is (line of each joint's OFFSET, line of each End Site's OFFSET).
+    """
+    joint_lines, site_lines = offset_lines
+
+    def refuse(what: str, value: float, line: int) -> FormatError:
+        return FormatError(f"{what} is {value:g} file units, {value * cm_per_unit:g} cm: more than "
+                           f"{MAX_LENGTH_CM:g} cm, beyond any capture (is the length unit right? "
+                           "--length-unit sets it)", path=path, line=line)
+
+    bad = first_too_long(skeleton.offsets, cm_per_unit)
+    if bad is not None:
+        j = bad[0]
+        raise refuse(f"the OFFSET of {skeleton.names[j]}", float(skeleton.offsets[bad]), joint_lines[j])
+    for k, (parent, offset) in enumerate(skeleton.end_sites):
+        bad = first_too_long(offset, cm_per_unit)
+        if bad is not None:
+            raise refuse(f"the End Site OFFSET of {skeleton.names[parent]}", float(offset[bad]), site_lines[k])
+    columns = [i for i, name in enumerate(skeleton.column_names()) if name.rsplit(".", 1)[-1] in POSITION_CHANNELS]
+    bad = first_too_long(values[:, columns], cm_per_unit)
+    if bad is not None:
+        row, col = bad
+        raise refuse(f"position channel {skeleton.column_names()[columns[col]]} of motion line {row + 1}",
+                     float(values[row, columns[col]]), _nth_data_line(lines, data_start, row))
 
 
 def _read_lines(path: str) -> list[str]:
@@ -232,7 +263,10 @@ class _Open:
 
 
 def _parse_header(lines: list[str], path: str):
-    """Parse HIERARCHY and the MOTION header; return (skeleton, n_frames, frame_time, data_start).
+    """Parse HIERARCHY and the MOTION header.
+
+    Returns (skeleton, n_frames, frame_time, data_start, (line of each joint's OFFSET, line
+    of each End Site's OFFSET)).
 
     The hierarchy is parsed with an explicit stack of open joints, not by recursion, so the
     nesting depth is bounded by :data:`~keyposes.io._text.MAX_DEPTH` with a FormatError,
@@ -246,8 +280,10 @@ def _parse_header(lines: list[str], path: str):
     names: list[str] = []
     parents: list[int] = []
     offsets: list[tuple[float, float, float]] = []
+    offset_lines: list[int] = []
     channels: list[tuple[str, ...]] = []
     end_sites: list[tuple[int, np.ndarray]] = []
+    site_lines: list[int] = []
     stack: list[_Open] = []
 
     def parse_offset() -> tuple[float, float, float]:
@@ -277,6 +313,7 @@ def _parse_header(lines: list[str], path: str):
         names.append(name)
         parents.append(parent)
         offsets.append((0.0, 0.0, 0.0))
+        offset_lines.append(keyword_line)
         channels.append(())
 
     def parse_end_site(parent: int) -> None:
@@ -290,6 +327,7 @@ def _parse_header(lines: list[str], path: str):
         word = tok.next("OFFSET in End Site")
         if word.upper() != "OFFSET":
             raise tok.error(f"expected OFFSET in End Site (line {line}), found {quote(word)}")
+        site_lines.append(tok.line)
         offset = np.array(parse_offset())
         closing = tok.next(f"'}}' closing End Site (opened at line {line})")
         if closing != "}":
@@ -318,6 +356,7 @@ def _parse_header(lines: list[str], path: str):
         elif upper == "OFFSET":
             if top.seen_offset:
                 raise tok.error(f"second OFFSET in {top.name}")
+            offset_lines[top.index] = tok.line
             offsets[top.index] = parse_offset()
             top.seen_offset = True
         elif upper == "CHANNELS":
@@ -364,6 +403,8 @@ def _parse_header(lines: list[str], path: str):
             if not frame_time > 0:
                 raise FormatError(f"frame time must be a positive number of seconds, found {value}",
                                   path=path, line=line)
+            if (problem := frame_time_problem(frame_time)) is not None:
+                raise FormatError(problem, path=path, line=line)
         else:
             missing = "'Frames: <count>'" if frames is None else "'Frame Time: <seconds>'"
             raise FormatError(f"expected {missing} after MOTION, found {quote(text)}", path=path, line=line)
@@ -377,7 +418,7 @@ def _parse_header(lines: list[str], path: str):
     if skeleton.n_channels == 0:
         raise FormatError("the hierarchy declares no CHANNELS, so there is no motion to read",
                           path=path, line=motion_line)
-    return skeleton, frames, frame_time, tok.i
+    return skeleton, frames, frame_time, tok.i, (offset_lines, site_lines)
 
 
 def _parse_channels(tok: _Tokens, joint: str) -> tuple[str, ...]:

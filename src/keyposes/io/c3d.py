@@ -31,6 +31,7 @@ import numpy as np
 
 from keyposes.errors import FormatError
 from keyposes.io._c3d_format import PROCESSORS, C3DLayoutError, Layout, decode_points, parse_layout
+from keyposes.io._limits import MAX_LENGTH_CM, first_too_long, frame_time_problem
 from keyposes.io._text import read_regular_file
 from keyposes.motion import Motion
 
@@ -167,6 +168,8 @@ def _motion(layout: Layout, data: bytes, path: str, length_unit, allow_truncated
     rate, rate_at = rate_p if rate_p is not None and rate_p[0] != 0 else (layout.header_rate, 20)
     if not (math.isfinite(rate) and rate > 0):
         raise C3DLayoutError(f"the point rate is {rate}, expected a positive frame rate in Hz", rate_at)
+    if (problem := frame_time_problem(1.0 / rate)) is not None:
+        raise C3DLayoutError(f"the point rate is {rate:g} Hz: {problem}", rate_at)
 
     # Analog samples share each frame; they are skipped, but their count sets the frame size.
     # The parameters (ANALOG:USED channels at ANALOG:RATE) win over the header's word, as in ezc3d.
@@ -211,8 +214,21 @@ def _motion(layout: Layout, data: bytes, path: str, length_unit, allow_truncated
         unit, cm_per_unit = resolve_length_unit(length_unit, path=path)
     else:
         unit, cm_per_unit = _unit(units_text, path, units_p.offset if units_p is not None else 0)
+    bad = first_too_long(np.nan_to_num(xyz), cm_per_unit)
+    if bad is not None:
+        frame, point, axis = bad
+        raise C3DLayoutError(
+            f"marker {markers[point]} of frame {frame + 1} is at {xyz[bad]:g} {unit}, more than {MAX_LENGTH_CM:g} cm "
+            "from the origin, beyond any capture volume",
+            data_offset + frame * frame_bytes + (4 * point + axis) * value_bytes,
+        )
 
     n_missing = missing.sum(axis=0)
+    never = [m for m, k in zip(markers, n_missing, strict=True) if k == n_frames]
+    if never:
+        shown = ", ".join(never[:10]) + (f" and {len(never) - 10} more" if len(never) > 10 else "")
+        _warn(path, data_offset, f"{len(never)} of {n_points} markers never seen in any frame, left out of "
+                                 f"every error: {shown}")
     return Motion(
         values=values,
         frame_time=1.0 / rate,

@@ -286,10 +286,14 @@ def test_asf_units_are_in_meta(tmp_path):
 
 
 def test_fuzz_short_run_finds_only_clean_reads_and_format_errors():
+    # Both generators, every format; the seeds come from the checkout itself (the bundled
+    # clip, hand-made files, C3D files the fuzzer's writer builds), so a fresh clone without
+    # ../shared runs every case too.
     import fuzz_readers
 
-    summary = fuzz_readers.run(["bvh", "asfamc", "c3d"], cases=300, seed=11, jobs=2, timeout=30, memory_mb=2048)
-    for fmt in ("bvh", "asfamc", "c3d"):
-        s = summary[fmt]
-        assert s["cases"] == 300 and s["clean"] + s["format_error"] == 300, (fmt, s)
+    summary = fuzz_readers.run(["bvh", "asfamc", "c3d"], cases=300, seed=11, jobs=2, timeout=120, memory_mb=2048,
+                               generators=("mutation", "structure"))
+    for name in ("bvh", "asfamc", "c3d", "bvh:structure", "asfamc:structure", "c3d:structure"):
+        s = summary[name]
+        assert s["cases"] == 300 and s["clean"] + s["format_error"] == 300, (name, s)
         assert s["clean"] > 0 and s["format_error"] > 0

@@ -1,7 +1,11 @@
-"""Mutation fuzzer for the readers: every case is a clean read or a FormatError, nothing else.
+"""Fuzzer for the readers: every case is a clean read or a one-line FormatError, nothing else.
 
-Seeds are the bundled clip, two small hand-made files, and every BVH, ASF/AMC and C3D file
-under ``../shared/data`` (when present). Text seeds are cut to their header and first
+Two generators. ``structure`` writes each case from the format's grammar with a hostile
+choice at random fields (:mod:`fuzz_structured`: BVH and ASF/AMC text, C3D from a small
+writer with re-typed and hostile numeric parameters and pointers). ``mutation`` mutates
+seeds: the bundled clip, two small hand-made files, C3D files the small writer builds
+(every layout and storage), and every BVH, ASF/AMC and C3D file under ``../shared/data``
+when present, so a checkout alone has seeds for every format. Text seeds are cut to their header and first
 frames, so a case costs milliseconds and mutations land in the header as often as in the
 data. Each case is a seed put through one to four mutations (byte flips, inserted and
 deleted ranges, tokens replaced by hostile ones such as ``1e309``, ``nan``, ``٣``, ``9_3``
@@ -14,17 +18,20 @@ a per-case time limit. A worker that dies, overruns its memory or time is restar
 death is charged to the case it was reading. The outcomes per format:
 
 - ``clean``: a Motion came back and is consistent (finite values for skeletal data, shapes,
-  positive finite frame time and unit);
-- ``format_error``: :class:`keyposes.errors.FormatError`;
+  positive finite frame time and unit, finite frame rate and duration, a summary that is
+  JSON without nulls, joint or marker positions in cm within the length limit, computed
+  with numpy's warnings as errors);
+- ``format_error``: :class:`keyposes.errors.FormatError` of one line (a message of several
+  lines counts as ``other``);
 - ``other``: any other exception (numpy's RuntimeWarnings count, as errors), or a Motion
   that is not consistent; type and a sample message are kept;
 - ``signal``, ``timeout``, ``memory``: the worker was killed by a signal, overran the time
   limit, or ran out of its address space (MemoryError, or a native abort under the limit).
 
-Run: ``python tools/fuzz_readers.py --cases 20000 --formats bvh asfamc c3d --out
-benchmarks/results/fuzz_readers.txt``. A case is reproduced with ``--reproduce FORMAT INDEX
---seed S``, which writes it to the current folder. Cases are deterministic in (seed, format,
-index).
+Run: ``python tools/fuzz_readers.py --cases 20000 --formats bvh asfamc c3d --generators
+mutation structure --out benchmarks/results/fuzz_readers.txt``. A case is reproduced with
+``--reproduce FORMAT INDEX --seed S --generators G``, which writes it to the current folder.
+Cases are deterministic in (seed, format, generator, index).
 """
 
 from __future__ import annotations
@@ -45,7 +52,11 @@ import time
 from collections import Counter
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import fuzz_structured  # noqa: E402 (beside this file)
+
 REPO = Path(__file__).resolve().parents[1]
+GENERATOR_NAMES = ("mutation", "structure")
 SHARED = REPO.parent / "shared" / "data"
 FORMATS = ("bvh", "asfamc", "c3d")
 KEEP_FRAMES = 12  # motion lines (BVH) or frames (AMC) kept from each seed
@@ -176,8 +187,12 @@ def seeds(fmt: str) -> list[dict[str, bytes]]:
                 asf = amc.with_name(amc.stem.split("_")[0] + ".asf")
                 if asf.is_file():
                     out.append({".asf": asf.read_bytes(), ".amc": _cut_amc(amc.read_text(errors="replace")).encode()})
-    elif fmt == "c3d" and SHARED.is_dir():
-        out = [{".c3d": p.read_bytes()} for p in sorted(SHARED.rglob("*.c3d"))]
+    elif fmt == "c3d":
+        # Files the small C3D writer builds (every layout and storage), so that a checkout
+        # without ../shared fuzzes C3D too; then the real ones, when present.
+        out = [{".c3d": data} for data in fuzz_structured.c3d_seeds()]
+        if SHARED.is_dir():
+            out += [{".c3d": p.read_bytes()} for p in sorted(SHARED.rglob("*.c3d"))]
     return out
 
 
@@ -240,8 +255,15 @@ def _mutate_bytes(data: bytes, rng: random.Random) -> bytes:
     return bytes(buf)
 
 
-def make_case(fmt: str, index: int, seed: int, pool: list[dict[str, bytes]]) -> dict[str, bytes]:
-    """Case ``index`` of ``fmt``: a seed with 1 to 4 mutations, deterministic in (seed, fmt, index)."""
+def make_case(fmt: str, index: int, seed: int, pool: list[dict[str, bytes]],
+              generator: str = "mutation") -> dict[str, bytes]:
+    """Case ``index`` of ``fmt``, deterministic in (seed, fmt, generator, index).
+
+    ``"mutation"``: a seed with 1 to 4 mutations; ``"structure"``: a file generated from the
+    format's grammar with hostile fields (:mod:`fuzz_structured`).
+    """
+    if generator == "structure":
+        return fuzz_structured.GENERATORS[fmt](random.Random(f"{seed}:{fmt}:structure:{index}"))
     rng = random.Random(f"{seed}:{fmt}:{index}")
     case = dict(rng.choice(pool))
     for _ in range(rng.choice([1, 1, 1, 2, 2, 3, 4])):
@@ -262,6 +284,18 @@ def _check(motion) -> str | None:
         return f"frame_time {motion.frame_time!r}"
     if not (motion.cm_per_unit > 0 and np.isfinite(motion.cm_per_unit)):
         return f"cm_per_unit {motion.cm_per_unit!r}"
+    if not (np.isfinite(motion.fps) and np.isfinite(motion.duration_s)):
+        return f"fps {motion.fps!r}, duration {motion.duration_s!r} s"
+    from keyposes.io._limits import MAX_LENGTH_CM
+    from keyposes.kinematics import joint_positions
+    from keyposes.outputs import json_ready
+
+    if json_ready(motion.summary())[1]:
+        return f"non-finite numbers in the summary: {json_ready(motion.summary())[1][:3]}"
+    if motion.n_frames:
+        cm = joint_positions(motion) * motion.cm_per_unit  # numpy warnings are errors here
+        if not (np.nan_to_num(np.abs(cm)) <= 256 * MAX_LENGTH_CM).all():
+            return "joint or marker positions past the length limit"
     if motion.skeleton is not None:
         if not np.isfinite(motion.values).all():
             return "non-finite channel value"
@@ -292,11 +326,13 @@ def worker() -> int:
                 warnings.simplefilter("ignore")  # the readers' own warnings (truncated, extra lines)
                 warnings.simplefilter("error", RuntimeWarning)  # numpy overflow and invalid values
                 motion = read(job["path"], amc=job["amc"]) if "amc" in job else read(job["path"])
-            problem = _check(motion)
+                problem = _check(motion)
             result = {"outcome": "clean"} if problem is None else {"outcome": "other", "type": "invalid Motion",
                                                                      "message": problem}
-        except FormatError:
-            result = {"outcome": "format_error"}
+        except FormatError as exc:
+            one_line = "\n" not in str(exc) and "\r" not in str(exc)
+            result = {"outcome": "format_error"} if one_line else {
+                "outcome": "other", "type": "multi-line FormatError", "message": str(exc)[:300]}
         except MemoryError:
             result = {"outcome": "memory"}
         except BaseException as exc:  # noqa: BLE001 (this is what the fuzzer looks for)
@@ -354,17 +390,27 @@ class _Worker:
         return self.proc.wait()
 
 
-def run(formats, cases: int, seed: int, jobs: int, timeout: float, memory_mb: int, progress: bool = False) -> dict:
-    """Fuzz each format with ``cases`` cases; return {format: summary}."""
+def run(formats, cases: int, seed: int, jobs: int, timeout: float, memory_mb: int, progress: bool = False,
+        generators=("mutation",)) -> dict:
+    """Fuzz each format with ``cases`` cases of each generator; return {name: summary}.
+
+    The name is the format for the mutation cases (``"bvh"``) and ``"<format>:structure"``
+    for the grammar-generated ones.
+    """
     tmp = Path(tempfile.mkdtemp(prefix="keyposes-fuzz-"))
     summary: dict = {}
     try:
-        for fmt in formats:
-            pool = seeds(fmt)
-            if not pool:
-                summary[fmt] = {"cases": 0, "seeds": 0, "note": "no seed files"}
-                continue
-            summary[fmt] = _Campaign(fmt, pool, seed, jobs, timeout, memory_mb, tmp).run(cases, progress)
+        for generator in generators:
+            for fmt in formats:
+                name = fmt if generator == "mutation" else f"{fmt}:{generator}"
+                pool = seeds(fmt) if generator == "mutation" else [{}]
+                if not pool:
+                    summary[name] = {"cases": 0, "seeds": 0, "note": "no seed files"}
+                    continue
+                campaign = _Campaign(fmt, pool, seed, jobs, timeout, memory_mb, tmp, generator)
+                summary[name] = campaign.run(cases, progress)
+                if generator != "mutation":
+                    summary[name]["seeds"] = 0
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return summary
@@ -373,8 +419,9 @@ def run(formats, cases: int, seed: int, jobs: int, timeout: float, memory_mb: in
 class _Campaign:
     """The cases of one format, spread over ``jobs`` persistent workers."""
 
-    def __init__(self, fmt, pool, seed, jobs, timeout, memory_mb, tmp):
+    def __init__(self, fmt, pool, seed, jobs, timeout, memory_mb, tmp, generator="mutation"):
         self.fmt, self.pool, self.seed, self.timeout = fmt, pool, seed, timeout
+        self.generator = generator
         self.memory_mb, self.tmp = memory_mb, tmp
         self.counts: Counter = Counter()
         self.samples: dict[str, dict] = {}
@@ -392,7 +439,7 @@ class _Campaign:
         if index is None:
             w.case = None
         else:
-            w.send(self.fmt, index, make_case(self.fmt, index, self.seed, self.pool))
+            w.send(self.fmt, index, make_case(self.fmt, index, self.seed, self.pool, self.generator))
 
     def _record(self, index: int, result: dict) -> None:
         outcome = result["outcome"]
@@ -465,14 +512,14 @@ def table(summary: dict, args) -> str:
         f"keyposes reader fuzz: seed {args.seed}, {args.cases} cases per format, {args.jobs} workers, "
         f"time limit {args.timeout:g} s, address-space limit {args.memory_mb} MiB per worker",
         "",
-        f"{'format':8s} {'seeds':>5s} {'cases':>7s} {'clean':>7s} {'FormatErr':>9s} {'other':>6s} "
+        f"{'format':17s} {'seeds':>5s} {'cases':>7s} {'clean':>7s} {'FormatErr':>9s} {'other':>6s} "
         f"{'signal':>6s} {'timeout':>7s} {'memory':>6s} {'seconds':>8s}",
     ]
     for fmt, s in summary.items():
         if not s.get("cases"):
-            lines.append(f"{fmt:8s} {s.get('note', '')}")
+            lines.append(f"{fmt:17s} {s.get('note', '')}")
             continue
-        lines.append(f"{fmt:8s} {s['seeds']:5d} {s['cases']:7d} {s['clean']:7d} {s['format_error']:9d} "
+        lines.append(f"{fmt:17s} {s['seeds']:5d} {s['cases']:7d} {s['clean']:7d} {s['format_error']:9d} "
                      f"{s['other']:6d} {s['signal']:6d} {s['timeout']:7d} {s['memory']:6d} {s['seconds']:8.1f}")
     for fmt, s in summary.items():
         for sample in s.get("samples", []):
@@ -485,6 +532,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--formats", nargs="+", default=list(FORMATS), choices=FORMATS)
+    parser.add_argument("--generators", nargs="+", default=list(GENERATOR_NAMES), choices=GENERATOR_NAMES,
+                        help="mutation: seeds with mutations; structure: files generated from the grammar")
     parser.add_argument("--cases", type=int, default=1000, help="cases per format")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=2, help="worker processes")
@@ -498,12 +547,14 @@ def main(argv=None) -> int:
         return worker()
     if args.reproduce:
         fmt, index = args.reproduce[0], int(args.reproduce[1])
-        for suffix, data in make_case(fmt, index, args.seed, seeds(fmt)).items():
+        generator = args.generators[0]
+        pool = seeds(fmt) if generator == "mutation" else [{}]
+        for suffix, data in make_case(fmt, index, args.seed, pool, generator).items():
             Path(f"case{index}{suffix}").write_bytes(data)
             print(f"case{index}{suffix}")
         return 0
     summary = run(args.formats, args.cases, args.seed, args.jobs, args.timeout, args.memory_mb,
-                  progress=not args.quiet and sys.stderr.isatty())
+                  progress=not args.quiet and sys.stderr.isatty(), generators=args.generators)
     text = table(summary, args)
     print(text, end="")
     if args.out:

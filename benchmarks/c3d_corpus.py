@@ -2,7 +2,12 @@
 
 Usage::
 
-    PYTHONPATH=src python benchmarks/c3d_corpus.py FOLDER [--out benchmarks/results/c3d_corpus.txt]
+    PYTHONPATH=src python benchmarks/c3d_corpus.py FOLDER [--out benchmarks/results/c3d_corpus.txt] [--extract]
+
+``--extract`` adds a column: ``keyposes extract --json FILE`` (default settings) run on
+every file keyposes reads, in a child process, and what it gave: a record (its keys and
+largest marker error, and the markers it lists as never seen) or its exit code and
+message.
 
 keyposes reads in this process (it allocates only what the file's frames need); ezc3d
 reads each file in a child process limited to 2 GB of address space and 60 s, because
@@ -16,8 +21,11 @@ largest coordinate.
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing as mp
+import os
 import resource
+import subprocess
 import sys
 import warnings
 from pathlib import Path
@@ -107,6 +115,24 @@ def compare(path: Path):
     return ours, theirs, diff, notes
 
 
+def extract_record(path: Path) -> str:
+    """What ``keyposes extract --json`` gives on ``path``: the record's gist, or the failure."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT / "src"), os.environ.get("PYTHONPATH")])))
+    proc = subprocess.run([sys.executable, "-m", "keyposes", "extract", "--json", str(path)],
+                          capture_output=True, text=True, env=env)
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or [""])[-1]
+        return f"exit {proc.returncode}: {last[:120]}"
+    try:
+        rec = json.loads(proc.stdout)
+    except ValueError:
+        return "exit 0 but no JSON record"
+    e = rec["errors"]
+    unseen = rec.get("markers_never_seen", [])
+    return (f"record: {rec['n_keys']} keys, {e['position_max_cm']:.3g} cm max"
+            + (f", {len(unseen)} never seen" if unseen else ""))
+
+
 TWINS = [("Eb015si.c3d", "Eb015pi.c3d"), ("Eb015sr.c3d", "Eb015pr.c3d"), ("sgi_int.c3d", "pc_int.c3d"),
          ("sgi_real.c3d", "pc_real.c3d"), ("Eb015vr.c3d", "Eb015pr.c3d"), ("Dec_real.c3d", "pc_real.c3d")]
 
@@ -115,12 +141,18 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("folder", type=Path)
     ap.add_argument("--out", type=Path)
+    ap.add_argument("--extract", action="store_true", help="also run keyposes extract --json on each file read")
     args = ap.parse_args()
     files = sorted(p for p in args.folder.rglob("*") if p.suffix.lower() == ".c3d" and p.is_file())
-    lines = ["| file | keyposes | ezc3d 1.7.2 | values | warnings |", "|---|---|---|---|---|"]
+    extra = " extract --json |" if args.extract else ""
+    lines = [f"| file | keyposes | ezc3d 1.7.2 | values | warnings |{extra}",
+             "|---|---|---|---|---|" + ("---|" if args.extract else "")]
     for f in files:
         ours, theirs, diff, notes = compare(f)
-        lines.append(f"| {f.relative_to(args.folder)} | {ours} | {theirs} | {diff} | {'; '.join(notes)} |")
+        row = f"| {f.relative_to(args.folder)} | {ours} | {theirs} | {diff} | {'; '.join(notes)} |"
+        if args.extract:
+            row += f" {extract_record(f) if ours.startswith('read') else ''} |"
+        lines.append(row)
         print(lines[-1], flush=True)
     lines += ["", "Big-endian files against their Intel twins (c3d.org samples 01 and 02, same capture):", ""]
     from keyposes.io.c3d import read_c3d

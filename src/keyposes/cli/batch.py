@@ -57,6 +57,11 @@ def add(sub: argparse._SubParsersAction) -> None:
     for action in p._actions:
         if action.dest in _SETTING_DESTS + _READING_DESTS:
             _DEFAULTS[action.dest] = action.default
+            if action.help and "%(default)" in action.help:
+                # --help formats "%(default)s" from action.default, which is SUPPRESS from here
+                # on: write the real default into the text (a "%" in it escaped for argparse).
+                shown = str(action.default).replace("%", "%%")
+                action.help = action.help.replace("%(default)s", shown).replace("%(default)r", repr(shown))
             action.default = argparse.SUPPRESS
     p.set_defaults(func=run)
 

@@ -57,6 +57,9 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; returns the exit code (never raises for a user's mistake)."""
     with warnings.catch_warnings():
+        # keyposes' own warnings (UserWarning subclasses) are messages to the user: shown as
+        # one line each, never raised, whatever filters the caller set up
+        warnings.simplefilter("default", UserWarning)
         warnings.showwarning = _one_line_warning
         return _main(argv)
 

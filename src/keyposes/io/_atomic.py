@@ -1,15 +1,31 @@
-"""Atomic file writes that never replace a protected file (the clip's own source)."""
+"""Atomic file writes that never replace a protected file (the clip's own source).
+
+Each write goes to a temporary file beside the target, ``.NAME.PID.XXXXXXXX.tmp`` (PID:
+the writing process), which is moved into place when whole. A process killed mid-write
+(``SIGKILL``, a power cut) leaves its temporary behind; the next write of the same target
+removes those of dead processes (and the PID-less ones of earlier versions), only regular
+files of exactly that pattern, and says so with a :class:`StaleTemporaryWarning`.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
+import stat
 import tempfile
+import warnings
 from pathlib import Path
 
 from keyposes.errors import OutputError
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "check_writable", "same_file"]
+__all__ = ["StaleTemporaryWarning", "atomic_write_bytes", "atomic_write_text", "check_writable", "same_file",
+           "stale_temporaries"]
+
+
+class StaleTemporaryWarning(UserWarning):
+    """Temporary files an interrupted write of the same target left were removed."""
+
 
 # Read once at import: os.umask can only be read by setting it, which would race with
 # other threads if done on every write.
@@ -28,6 +44,60 @@ def same_file(a, b) -> bool:
     return os.path.realpath(a) == os.path.realpath(b)
 
 
+# mkstemp's random part: 8 characters of [a-z0-9_].
+_RANDOM = r"[a-z0-9_]{8}"
+
+
+def stale_temporaries(directory, name: str) -> list[Path]:
+    """The temporaries of target ``name`` in ``directory`` that no live process is writing.
+
+    ``.NAME.PID.XXXXXXXX.tmp`` whose PID no longer runs, and ``.NAME.XXXXXXXX.tmp`` (the
+    names of versions before the PID was added); regular files only, never a link.
+    """
+    pattern = re.compile(rf"^\.{re.escape(name)}\.(?:(\d+)\.)?{_RANDOM}\.tmp$")
+    out = []
+    try:
+        entries = os.listdir(directory)
+    except OSError:
+        return []
+    for entry in entries:
+        m = pattern.match(entry)
+        if m is None:
+            continue
+        if m.group(1) is not None and _alive(int(m.group(1))):
+            continue
+        p = Path(directory) / entry
+        try:
+            if stat.S_ISREG(os.lstat(p).st_mode):
+                out.append(p)
+        except OSError:
+            continue
+    return sorted(out)
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return True  # another user's process, or not a PID this system has: leave it
+    return True
+
+
+def _remove_stale(directory: Path, path: Path) -> None:
+    removed = []
+    for p in stale_temporaries(directory, path.name):
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(p)
+            removed.append(p.name)
+    if removed:
+        warnings.warn(f"{path}: removed {len(removed)} temporary file{'s' if len(removed) != 1 else ''} an "
+                      f"interrupted write of it left: {', '.join(removed)}", StaleTemporaryWarning, stacklevel=4)
+
+
 def _open_temporary(path, protect) -> tuple[Path, Path, int, str]:
     """Refuse a protected or impossible target; else a temporary file beside it."""
     path = Path(os.fspath(path))
@@ -40,8 +110,9 @@ def _open_temporary(path, protect) -> tuple[Path, Path, int, str]:
     if path.is_dir():
         raise OutputError("is a directory, expected a file path to write", path=str(path))
     directory = path.parent if str(path.parent) else Path(".")
+    _remove_stale(directory, path)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=directory)
     except OSError as exc:
         # name the file asked for, not the temporary one
         raise OSError(exc.errno, _why_not(directory, exc), str(path)) from None

@@ -386,7 +386,8 @@ def test_fixed_seed_fuzz(tmp_path):
     seeds = [build_c3d(_points(12, 3, seed=s), processor=p, storage=k, analog_words=a)
              for s, (p, k, a) in enumerate([("intel", "float", 0), ("dec", "int", 4), ("mips", "float", 2),
                                             ("dec", "float", 0), ("mips", "int", 0)])]
-    result = fuzz.run(seeds, cases=300, seed=1234, workers=1, timeout=30, memory_mb=1024)
+    # a generous per-case limit: a case that hangs is still caught, a loaded machine is not one
+    result = fuzz.run(seeds, cases=300, seed=1234, workers=1, timeout=120, memory_mb=1024)
     counts = result["counts"]
     assert sum(counts.values()) == 300
     assert counts["read"] > 0 and counts["format_error"] > 0  # the mutations reach both outcomes

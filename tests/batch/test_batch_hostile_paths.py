@@ -8,7 +8,6 @@ import io
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -107,7 +106,7 @@ def test_records_never_go_through_a_symlinked_folder_inside_out(tmp_path, capsys
     assert list(elsewhere.iterdir()) == []  # nothing written outside --out
     summary = json.loads((out / "summary.json").read_text())
     (failed,) = summary["failed"]
-    assert failed["source"].endswith("walk.bvh") and "symlink" in failed["error"]
+    assert failed["source"].endswith("walk.bvh") and "symbolic link" in failed["error"]
     assert summary["n_done"] == 1 and (out / "top.keys.json").is_file()
 
 
@@ -137,7 +136,7 @@ def test_record_names_are_unique_over_the_run_and_kept_by_resume(tmp_path, capsy
     for r in oks:
         assert json.loads(Path(r["output"]).read_text())["source"] == r["source"]
     manifest = json.loads((out / "manifest.json").read_text())
-    assert manifest["outputs"] == {r["source"]: r["output"] for r in sorted(oks, key=lambda r: r["source"])}
+    assert manifest["outputs"] == {r["source"]: Path(r["output"]).relative_to(out).as_posix() for r in oks}
 
     # a clip added later takes a name of its own; every earlier one keeps its name and is resumed
     shutil.copy(sample_bvh, clips / "a.BVH")
@@ -152,13 +151,35 @@ def test_record_names_are_unique_over_the_run_and_kept_by_resume(tmp_path, capsy
 # --- folders that cannot be read ------------------------------------------------------------
 
 
-_LIST = """
-import json, sys
-from keyposes.batch import find_inputs
-found = find_inputs([sys.argv[1]])
-print(json.dumps({"files": [str(p) for p in found.files],
-                  "skipped": [[s.path, s.reason] for s in found.skipped]}))
-"""
+def _found_as(root: Path, uid: int | None, gid: int | None) -> dict:
+    """``find_inputs([root])`` as files and (path, reason) pairs, as user ``uid`` (in a forked child) or as we are."""
+    from keyposes.batch import find_inputs
+
+    def listing() -> dict:
+        found = find_inputs([root])
+        return {"files": [str(p) for p in found.files], "skipped": [[s.path, s.reason] for s in found.skipped]}
+
+    if uid is None:
+        return listing()
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: drop to the other user, list, report, leave without cleanup
+        code = 1
+        try:
+            os.close(read_end)
+            os.setgroups([])
+            os.setgid(gid)
+            os.setuid(uid)
+            os.write(write_end, json.dumps(listing()).encode())
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(write_end)
+    with os.fdopen(read_end, "rb") as fh:
+        data = fh.read()
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    return json.loads(data)
 
 
 @pytest.mark.skipif(not hasattr(os, "geteuid"), reason="POSIX permissions")
@@ -173,17 +194,13 @@ def test_an_unreadable_sub_folder_is_listed_with_its_reason(sample_bvh):
         for p in (root, root / "ok", root / "ok" / "walk.bvh"):
             p.chmod(0o755 if p.is_dir() else 0o644)
         (root / "locked").chmod(0o000)
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-        kwargs = {}
+        uid = gid = None
         if os.geteuid() == 0:
             import pwd
 
             nobody = pwd.getpwnam("nobody")
-            kwargs = {"user": nobody.pw_uid, "group": nobody.pw_gid, "extra_groups": []}
-        proc = subprocess.run([sys.executable, "-c", _LIST, str(root)], capture_output=True, text=True, env=env,
-                              cwd="/", **kwargs)
-        assert proc.returncode == 0, proc.stderr
-        found = json.loads(proc.stdout)
+            uid, gid = nobody.pw_uid, nobody.pw_gid
+        found = _found_as(root, uid, gid)
         assert found["files"] == [str(root / "ok" / "walk.bvh")]
         (locked,) = [reason for path, reason in found["skipped"] if path == str(root / "locked")]
         assert "cannot be read" in locked and "ermission" in locked

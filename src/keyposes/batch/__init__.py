@@ -61,6 +61,7 @@ from keyposes.batch.files import (
     find_inputs,
     input_files,
     input_sha256,
+    linked_folder,
     output_paths,
     previous_outputs,
     read_manifest,
@@ -346,16 +347,24 @@ def run_batch(
     identity = run_identity(settings, reading)
     digest = settings_hash(identity)
     cleaned = _prepare(out_dir, identity, digest, overwrite)
+    # Record names are decided once: the names an earlier run of this folder gave are kept
+    # (and no other clip takes one), so a clip added later cannot move another's record.
+    earlier = (read_manifest(out_dir) or {}).get("outputs") if not overwrite else None
+    outs = output_paths(list(inputs.files), out_dir, earlier if isinstance(earlier, dict) else None)
+    decided = dict(earlier) if isinstance(earlier, dict) else {}
+    decided.update((os.path.abspath(p), o.relative_to(out_dir).as_posix())
+                   for p, o in zip(inputs.files, outs, strict=True))
+    ledger = Ledger(out_dir / LEDGER)  # before the manifest says "running": a link there is refused first
     started = time.time()
     executor = "dask " + scheduler if scheduler else "in process" if in_process else f"{jobs} worker process(es)"
     manifest: dict[str, Any] = {**identity, "settings_sha256": digest, "status": "running", "executor": executor,
-                                "started": started, "inputs": [str(p) for p in inputs.files]}
+                                "started": started, "inputs": [str(p) for p in inputs.files],
+                                "outputs": dict(sorted(decided.items()))}
     atomic_write_text(out_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n")
-    outs = output_paths(list(inputs.files), out_dir)
     builder = SummaryBuilder()
     interrupted = False
     stops = _Stops(stop_signals)
-    with stops, Ledger(out_dir / LEDGER) as ledger:
+    with stops, ledger:
 
         def note(rec: Record) -> None:
             with stops.critical():
@@ -368,6 +377,11 @@ def run_batch(
         for s in inputs.skipped:
             note(s)
         for i, (p, o) in enumerate(zip(inputs.files, outs, strict=True)):
+            link = linked_folder(out_dir, o)
+            if link is not None:
+                note(failure(str(p), "os-error", f"{link} is a symbolic link to a folder: records are written only "
+                                                 f"inside {out_dir}, never through a link"))
+                continue
             done = _resumed(p, o, settings, reading) if resume and o.exists() else None
             if done is not None:
                 note(done)

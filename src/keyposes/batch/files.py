@@ -31,6 +31,7 @@ __all__ = [
     "find_inputs",
     "input_files",
     "input_sha256",
+    "linked_folder",
     "output_paths",
 ]
 
@@ -86,7 +87,8 @@ def find_inputs(paths: Iterable[str | os.PathLike[str]]) -> Found:
     silently, as are the ``.asf`` skeletons, which the ``.amc`` files read. Everything else
     that is not a regular ``.bvh``, ``.c3d`` or ``.amc`` file is listed in
     :attr:`Found.skipped` with its reason: dangling symlinks, directories or pipes named
-    like clips, unsupported suffixes, keyposes' own ``*.rebuilt.bvh``.
+    like clips, unsupported suffixes, keyposes' own ``*.rebuilt.bvh``, folders that cannot be
+    listed (their ``OSError``, e.g. "Permission denied").
 
     Raises
     ------
@@ -110,13 +112,18 @@ def find_inputs(paths: Iterable[str | os.PathLike[str]]) -> Found:
         elif named or not why.startswith("an ASF"):
             skipped.append(Skipped(str(p), why))
 
+    def unreadable(exc: OSError, top: Path) -> None:
+        # os.walk passes over a folder it cannot list; say which, and why
+        where = exc.filename if exc.filename is not None else top
+        skipped.append(Skipped(os.fspath(where), f"cannot be read: {exc.strerror or exc}"))
+
     for given in map(Path, paths):
         if not given.exists() and not given.is_symlink():
             raise FileNotFoundError(2, "no such file or folder", str(given))
         if not given.is_dir():
             consider(given, named=True)
             continue
-        for folder, dirs, names in os.walk(given):
+        for folder, dirs, names in os.walk(given, onerror=lambda exc, top=given: unreadable(exc, top)):
             here = Path(folder)
             keep = []
             for d in sorted(dirs):
@@ -183,20 +190,70 @@ def _common_root(paths: Sequence[Path]) -> Path | None:
     return root
 
 
-def output_paths(files: Sequence[Path], out_dir: Path) -> list[Path]:
-    """``out_dir/<folders below the inputs' common root>/<stem>.keys.json`` for each clip.
+def output_paths(files: Sequence[Path], out_dir: Path, previous: Mapping[str, str] | None = None) -> list[Path]:
+    """Where each clip's record goes: unique over the run, decided once.
 
-    Clips that share a stem in one folder (``walk.bvh``, ``walk.amc``) keep their suffix
-    (``walk.bvh.keys.json``), so no two clips write one record.
+    ``out_dir/<folders below the inputs' common root>/<stem>.keys.json``; clips whose names
+    would meet (``a.bvh`` and ``a.c3d``; ``A.bvh`` and ``a.bvh`` on a disk that ignores case)
+    keep their suffix (``a.bvh.keys.json``), and a name still taken (``a.bvh.bvh`` wants
+    ``a.bvh.keys.json`` too) gets ``~2``, ``~3``, ... before ``.keys.json``, in the order of
+    the clips' paths. Names are compared case-folded.
+
+    Parameters
+    ----------
+    files : sequence of Path
+    out_dir : Path
+    previous : mapping of str to str, optional
+        An earlier run's decisions (its manifest's ``outputs``: absolute input path ->
+        record path relative to ``out_dir``): those clips keep their names, and no other
+        clip takes one of them.
+
+    Returns
+    -------
+    list of Path, one per file
     """
+    previous = dict(previous or {})
     root = _common_root(files)
     if root is None:
         return []
-    named = [out_dir / Path(os.path.abspath(p)).relative_to(root).with_suffix(".keys.json") for p in files]
-    taken: dict[Path, int] = {}
-    for o in named:
-        taken[o] = taken.get(o, 0) + 1
-    return [o.with_name(f"{p.name}.keys.json") if taken[o] > 1 else o for p, o in zip(files, named, strict=True)]
+    keys = [os.path.abspath(p) for p in files]
+    decided: list[str | None] = [previous.get(k) for k in keys]
+    taken = {name.casefold() for name in previous.values()}
+    rel = [Path(k).relative_to(root) for k in keys]
+    wanted = {i: rel[i].with_suffix(".keys.json").as_posix() for i, d in enumerate(decided) if d is None}
+    counts: dict[str, int] = {}
+    for name in wanted.values():
+        counts[name.casefold()] = counts.get(name.casefold(), 0) + 1
+    for i, name in wanted.items():
+        if counts[name.casefold()] == 1 and name.casefold() not in taken:
+            decided[i] = name
+            taken.add(name.casefold())
+    for i in sorted((i for i in wanted if decided[i] is None), key=lambda i: keys[i]):
+        base, k = rel[i].as_posix(), 2
+        name = f"{base}.keys.json"
+        while name.casefold() in taken:
+            name, k = f"{base}~{k}.keys.json", k + 1
+        decided[i] = name
+        taken.add(name.casefold())
+    return [out_dir / name for name in decided if name is not None]
+
+
+def linked_folder(out_dir: Path, record: Path) -> Path | None:
+    """The first folder between ``out_dir`` and ``record`` that is a symbolic link, or None.
+
+    A record is only ever written inside ``out_dir``: a link there would send it elsewhere.
+    """
+    here = out_dir
+    for part in record.relative_to(out_dir).parts[:-1]:
+        here = here / part
+        try:
+            if stat.S_ISLNK(os.lstat(here).st_mode):
+                return here
+        except FileNotFoundError:
+            return None  # made by the write, as a real folder
+        except OSError:
+            return None
+    return None
 
 
 def clean_temporary_files(out_dir: Path) -> list[Path]:

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from keyposes.batch.records import ClipRecord, Failure, Record
-from keyposes.io._atomic import atomic_write_text
+from keyposes.io._atomic import atomic_write_text, fresh_append_file
 from keyposes.result import BATCH_COLUMNS
 
 __all__ = ["LEDGER", "WORST", "Ledger", "SummaryBuilder", "read_ledger", "summary_lines", "write_csv_from_ledger"]
@@ -37,13 +37,17 @@ def _line(rec: Mapping[str, Any]) -> bytes:
 
 
 class Ledger:
-    """``records.jsonl`` of one run: truncated when the run starts, then one line appended
+    """``records.jsonl`` of one run: a new file when the run starts, then one line appended
     (one ``write`` of an ``O_APPEND`` descriptor, then fsync) per clip finished, failed or
-    skipped. A kill can cut only the last line, which :func:`read_ledger` passes over."""
+    skipped. A kill can cut only the last line, which :func:`read_ledger` passes over.
+
+    The new file replaces the old one by a rename (:func:`keyposes.io._atomic.fresh_append_file`):
+    a symbolic link there is refused (``OutputError``) and a file it shared with another name
+    is never truncated."""
 
     def __init__(self, path: Path):
         self.path = path
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o666)
+        self._fd = fresh_append_file(path)
 
     def append(self, rec: Record) -> None:
         os.write(self._fd, _line(rec.to_json()))

@@ -10,6 +10,7 @@ progress go to stderr.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import warnings
@@ -54,8 +55,18 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     print(f"keyposes: warning: {message}", file=sys.stderr if file is None else file)
 
 
+def _lossless_stdout() -> None:
+    """A path that is not UTF-8 (surrogate escapes) prints as its escapes (``\\udcff``), as
+    stderr already does, instead of stopping the command with a ``UnicodeEncodeError``."""
+    reconfigure = getattr(sys.stdout, "reconfigure", None)
+    if reconfigure is not None and getattr(sys.stdout, "errors", "strict") == "strict":
+        with contextlib.suppress(ValueError, OSError):  # a stream that cannot change now keeps its errors
+            reconfigure(errors="backslashreplace")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; returns the exit code (never raises for a user's mistake)."""
+    _lossless_stdout()
     with warnings.catch_warnings():
         # keyposes' own warnings (UserWarning subclasses) are messages to the user: shown as
         # one line each, never raised, whatever filters the caller set up

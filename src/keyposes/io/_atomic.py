@@ -19,8 +19,8 @@ from pathlib import Path
 
 from keyposes.errors import OutputError
 
-__all__ = ["StaleTemporaryWarning", "atomic_write_bytes", "atomic_write_text", "check_writable", "same_file",
-           "stale_temporaries"]
+__all__ = ["StaleTemporaryWarning", "atomic_write_bytes", "atomic_write_text", "check_writable",
+           "fresh_append_file", "same_file", "stale_temporaries"]
 
 
 class StaleTemporaryWarning(UserWarning):
@@ -192,8 +192,52 @@ def _why_not(directory: Path, exc: OSError) -> str:
 
 
 def atomic_write_text(path, text: str, *, protect=(), encoding: str = "utf-8") -> Path:
-    """:func:`atomic_write_bytes` for text; newlines are written as ``\\n``."""
-    return atomic_write_bytes(path, text.encode(encoding), protect=protect)
+    """:func:`atomic_write_bytes` for text; newlines are written as ``\\n``.
+
+    A file name that is not UTF-8 (legal on Linux) reaches Python as a ``str`` with
+    surrogate escapes; it is written back as its own bytes (``surrogateescape``), so a CSV or
+    text output holding such a path is lossless instead of failing to encode.
+    """
+    return atomic_write_bytes(path, text.encode(encoding, errors="surrogateescape"), protect=protect)
+
+
+def fresh_append_file(path) -> int:
+    """An empty file at ``path``, open for appending; never written through a link.
+
+    The new file is made beside ``path`` (``O_EXCL | O_NOFOLLOW``) and renamed over it, so
+    whatever was there is replaced, never truncated: another name of that file (a hard link)
+    keeps its content. A symbolic link (or anything but a regular file) at ``path`` is refused.
+
+    Returns
+    -------
+    int
+        A descriptor opened ``O_WRONLY | O_APPEND | O_NOFOLLOW``; the caller closes it.
+
+    Raises
+    ------
+    OutputError
+        ``path`` is a symbolic link, a folder or another non-regular file.
+    """
+    path = Path(os.fspath(path))
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        st = None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        what = "a symbolic link" if stat.S_ISLNK(st.st_mode) else "not a regular file"
+        raise OutputError(f"is {what}: keyposes never writes through a link or into a special file; "
+                          "remove it, or give another output folder", path=str(path))
+    directory = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=directory)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
+        os.close(fd)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return os.open(path, os.O_WRONLY | os.O_APPEND | getattr(os, "O_NOFOLLOW", 0))
 
 
 def _fsync_directory(directory: Path) -> None:

@@ -359,8 +359,9 @@ def test_clips_sharing_a_stem_keep_apart(tmp_path, sample_bvh):
     (src / "walk.bvh").write_bytes(sample_bvh.read_bytes())
     (src / "walk.BVH").write_bytes(sample_bvh.read_bytes())
     run_batch([src], SETTINGS, tmp_path / "out")
+    # names are compared case-folded (on a disk that ignores case the two would be one file)
     assert sorted(p.name for p in (tmp_path / "out").glob("*.keys.json")) == ["walk.BVH.keys.json",
-                                                                               "walk.bvh.keys.json"]
+                                                                               "walk.bvh~2.keys.json"]
 
 
 def test_batch_runs_each_clips_tsne_on_one_thread_unless_told():

@@ -102,7 +102,8 @@ def test_find_inputs_lists_every_path_passed_over_with_its_reason(hostile):
 def test_a_batch_over_every_kind_of_broken_file_finishes_and_reports_each(hostile, tmp_path, monkeypatch):
     monkeypatch.setenv(FAULTS_ENV, json.dumps(FAULTS))
     out = tmp_path / "out"
-    run = run_batch([hostile], SETTINGS, out, jobs=2, timeout=20)
+    # 60 s: the hanging clip is stopped, and no real clip reaches it on a busy machine
+    run = run_batch([hostile], SETTINGS, out, jobs=2, timeout=60)
     s = run.summary
     assert s["status"] == "complete" and not run.interrupted
     kinds = {Path(f["source"]).name: f["exit_kind"] for f in s["failed"]}

@@ -83,15 +83,18 @@ def test_a_clip_with_every_marker_never_seen_is_one_error(tmp_path, capsys):
     assert "no marker has a sample" in err and "Traceback" not in err and len(err.strip().splitlines()) <= 2
 
 
-def _bvh(frame_time="0.0333333", *, position=None, offset=None):
+def _bvh(frame_time="0.0333333", *, position=None, offset=None, rotation=None):
     text = TINY_BVH
     head, sep, rest = text.partition("Frame Time:")
     motion = rest.split("\n", 1)[1]
     text = head + sep + " " + frame_time + "\n" + motion
-    if position is not None:  # the first value of the first motion line: the root's Xposition
+    if position is not None or rotation is not None:  # the first motion line: Xposition, then Zrotation of the root
         lines = text.split("\n")
         i = next(k for k, line in enumerate(lines) if line.startswith("Frame Time")) + 1
-        lines[i] = " ".join([position] + lines[i].split()[1:])
+        row = lines[i].split()
+        row[0] = position if position is not None else row[0]
+        row[3] = rotation if rotation is not None else row[3]
+        lines[i] = " ".join(row)
         text = "\n".join(lines)
     if offset is not None:
         text = text.replace("OFFSET", "OFFSET " + offset + " ", 1).replace(offset + "  0 0 0", offset + " 0 0")
@@ -102,7 +105,8 @@ def _line_of(text: str, start: str) -> int:
     return next(i + 1 for i, line in enumerate(text.split("\n")) if line.strip().startswith(start))
 
 
-@pytest.mark.parametrize("case", ["tiny frame time", "huge frame time", "huge position", "huge offset"])
+@pytest.mark.parametrize("case", ["tiny frame time", "huge frame time", "huge position", "huge offset",
+                                  "huge rotation"])
 @pytest.mark.parametrize("command", ["info", "extract"])
 def test_numbers_that_cannot_be_measured_are_refused_at_their_line(tmp_path, capsys, case, command):
     text = {
@@ -110,9 +114,11 @@ def test_numbers_that_cannot_be_measured_are_refused_at_their_line(tmp_path, cap
         "huge frame time": lambda: _bvh("1e308"),
         "huge position": lambda: _bvh(position="1e308"),
         "huge offset": lambda: _bvh(offset="1e300"),
+        "huge rotation": lambda: _bvh(rotation="1e308"),
     }[case]()
     line = {"tiny frame time": _line_of(text, "Frame Time"), "huge frame time": _line_of(text, "Frame Time"),
-            "huge position": _line_of(text, "Frame Time") + 1, "huge offset": _line_of(text, "OFFSET")}[case]
+            "huge position": _line_of(text, "Frame Time") + 1, "huge offset": _line_of(text, "OFFSET"),
+            "huge rotation": _line_of(text, "Frame Time") + 1}[case]
     path = tmp_path / "clip.bvh"
     path.write_text(text)
     with warnings.catch_warnings():

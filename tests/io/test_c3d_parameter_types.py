@@ -74,7 +74,7 @@ def test_counts_stored_as_whole_reals_are_read_like_int16(tmp_path):
 
 
 def test_analog_rate_that_makes_the_frame_size_leave_every_bound_is_refused(tmp_path):
-    raw = build_c3d(_points(), analog_words=2, numbers={"ANALOG:RATE": 3e38, "POINT:RATE": 1e-30})
+    raw = build_c3d(_points(), analog_words=2, numbers={"ANALOG:RATE": 3e38, "POINT:RATE": 1.0})
     with pytest.raises(FormatError, match="ANALOG:RATE"):
         read_c3d(_write(tmp_path, raw))
 

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from keyposes.errors import FormatError
 from keyposes.io import read
-from keyposes.io._limits import MAX_LENGTH_CM
+from keyposes.io._limits import MAX_ANGLE_DEG, MAX_LENGTH_CM
 from keyposes.motion import Motion
 
 from builders import TINY_AMC as AMC
@@ -96,7 +96,8 @@ def bvh_file(draw):
     rows = []
     for _ in range(n_frames):
         row = [draw(token) for _ in range(n_channels)]
-        valid &= all(_is_number(t) and (not length or _length_ok(t)) for t, length in zip(row, is_length, strict=True))
+        valid &= all(_is_number(t) and (_length_ok(t) if length else abs(float(t)) <= MAX_ANGLE_DEG)
+                     for t, length in zip(row, is_length, strict=True))
         rows.append(row)
         lines.append(" ".join(row))
     valid &= declared == n_frames and n_channels > 0
@@ -178,7 +179,7 @@ def test_any_finite_amc_numbers_are_read(values, header):
     # translations past the length limit (this ASF: 2.54 / 0.45 cm a unit); all else reads
     too_long = any(abs(float(x)) * 2.54 / 0.45 > MAX_LENGTH_CM for x in v[:3])
     if too_long:
-        assert isinstance(got, FormatError) and "root translation" in str(got), got
+        assert isinstance(got, FormatError) and ("root translation" in str(got) or "overflows" in str(got)), got
     elif header == ":DEGREES" or all(abs(float(x)) < 1e300 for x in v[3:]):
         assert isinstance(got, Motion), got
         np.testing.assert_array_equal(got.values[0, :3], [float(x) for x in v[:3]])

@@ -8,6 +8,7 @@ A path is never opened unless it is a regular file, so a named pipe cannot block
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -123,7 +124,7 @@ def find_inputs(paths: Iterable[str | os.PathLike[str]]) -> Found:
         if not given.is_dir():
             consider(given, named=True)
             continue
-        for folder, dirs, names in os.walk(given, onerror=lambda exc, top=given: unreadable(exc, top)):
+        for folder, dirs, names in os.walk(given, onerror=functools.partial(unreadable, top=given)):
             here = Path(folder)
             keep = []
             for d in sorted(dirs):

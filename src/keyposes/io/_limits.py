@@ -12,16 +12,22 @@ offset) instead, with limits far past any capture:
   centimetres; capture volumes are tens of metres, and even a file in millimetres read as
   metres stays below 1e9 cm;
 - frame time: from :data:`MIN_FRAME_TIME` (1 microsecond: 1 MHz, a hundred times the
-  fastest optical systems) to :data:`MAX_FRAME_TIME` (one hour a frame).
+  fastest optical systems) to :data:`MAX_FRAME_TIME` (one hour a frame);
+- angles kept as the file writes them (BVH rotation channels): at most
+  :data:`MAX_ANGLE_DEG` (1e100 degrees) in magnitude. No capture turns that far; the bound is
+  numerical: unwrapping takes differences of angles (which overflow near 1e308) and the
+  embeddings square and sum them, which stays far inside float64 below 1e100.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MAX_FRAME_TIME", "MAX_LENGTH_CM", "MIN_FRAME_TIME", "frame_time_problem", "first_too_long"]
+__all__ = ["MAX_ANGLE_DEG", "MAX_FRAME_TIME", "MAX_LENGTH_CM", "MIN_FRAME_TIME", "first_past", "first_too_long",
+           "frame_time_problem"]
 
 MAX_LENGTH_CM = 1e10
+MAX_ANGLE_DEG = 1e100
 MIN_FRAME_TIME = 1e-6
 MAX_FRAME_TIME = 3600.0
 
@@ -39,15 +45,13 @@ def frame_time_problem(frame_time: float, n_frames: int = 0) -> str | None:
             f"{MAX_FRAME_TIME:g} s, the range keyposes measures clips in")
 
 
-def first_too_long(values, cm_per_unit: float) -> tuple[int, ...] | None:
-    """Index of the first value whose magnitude exceeds :data:`MAX_LENGTH_CM` in centimetres, or None.
+def first_past(values, limit: float) -> tuple[int, ...] | None:
+    """Index of the first value of magnitude above ``limit``, or None.
 
     Parameters
     ----------
     values : array_like of float, any shape
-        Lengths in file units (finite).
-    cm_per_unit : float
-        Centimetres per file unit.
+    limit : float
 
     Returns
     -------
@@ -57,8 +61,16 @@ def first_too_long(values, cm_per_unit: float) -> tuple[int, ...] | None:
     v = np.asarray(values, dtype=np.float64)
     if v.size == 0:
         return None
-    # Compared in file units: multiplying first could itself overflow.
-    bad = np.abs(v) > MAX_LENGTH_CM / cm_per_unit
+    bad = np.abs(v) > limit
     if not bad.any():
         return None
     return tuple(int(i) for i in np.unravel_index(int(np.argmax(bad)), v.shape))
+
+
+def first_too_long(values, cm_per_unit: float) -> tuple[int, ...] | None:
+    """Index of the first length (file units) past :data:`MAX_LENGTH_CM` in centimetres, or None.
+
+    Compared in file units (``MAX_LENGTH_CM / cm_per_unit``): multiplying first could itself
+    overflow.
+    """
+    return first_past(values, MAX_LENGTH_CM / cm_per_unit)

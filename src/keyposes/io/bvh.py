@@ -29,7 +29,7 @@ import numpy as np
 
 from keyposes.errors import FormatError
 from keyposes.io._atomic import atomic_write_text
-from keyposes.io._limits import MAX_LENGTH_CM, first_too_long, frame_time_problem
+from keyposes.io._limits import MAX_ANGLE_DEG, MAX_LENGTH_CM, first_past, first_too_long, frame_time_problem
 from keyposes.io._text import (
     MAX_DEPTH,
     MAX_INT_DIGITS,
@@ -144,7 +144,8 @@ def read_bvh(path, *, length_unit=None, allow_truncated: bool = False) -> Motion
 
 def _check_lengths(skeleton: Skeleton, values: np.ndarray, cm_per_unit: float, offset_lines, lines, data_start,
                    path: str) -> None:
-    """Refuse an offset or position channel past :data:`~keyposes.io._limits.MAX_LENGTH_CM`, at its line.
+    """Refuse an offset or position channel past :data:`~keyposes.io._limits.MAX_LENGTH_CM`, or a
+    rotation channel past :data:`~keyposes.io._limits.MAX_ANGLE_DEG`, at its line.
 
     ``offset_lines`` is (line of each joint's OFFSET, line of each End Site's OFFSET).
     """
@@ -163,12 +164,20 @@ def _check_lengths(skeleton: Skeleton, values: np.ndarray, cm_per_unit: float, o
         bad = first_too_long(offset, cm_per_unit)
         if bad is not None:
             raise refuse(f"the End Site OFFSET of {skeleton.names[parent]}", float(offset[bad]), site_lines[k])
-    columns = [i for i, name in enumerate(skeleton.column_names()) if name.rsplit(".", 1)[-1] in POSITION_CHANNELS]
+    names = skeleton.column_names()
+    columns = [i for i, name in enumerate(names) if name.rsplit(".", 1)[-1] in POSITION_CHANNELS]
     bad = first_too_long(values[:, columns], cm_per_unit)
     if bad is not None:
         row, col = bad
-        raise refuse(f"position channel {skeleton.column_names()[columns[col]]} of motion line {row + 1}",
+        raise refuse(f"position channel {names[columns[col]]} of motion line {row + 1}",
                      float(values[row, columns[col]]), _nth_data_line(lines, data_start, row))
+    angles = [i for i, name in enumerate(names) if name.rsplit(".", 1)[-1] not in POSITION_CHANNELS]
+    bad = first_past(values[:, angles], MAX_ANGLE_DEG)
+    if bad is not None:
+        row, col = bad
+        raise FormatError(f"rotation channel {names[angles[col]]} of motion line {row + 1} is "
+                          f"{values[row, angles[col]]:g} degrees: more than {MAX_ANGLE_DEG:g}, past what can be "
+                          "unwrapped and measured", path=path, line=_nth_data_line(lines, data_start, row))
 
 
 def _read_lines(path: str) -> list[str]:

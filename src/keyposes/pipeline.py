@@ -147,14 +147,19 @@ def extract(
                              **clip_range(motion, settings))
         check_fits(clip, settings, motion)
         Y, embedding_seconds = None, None
-        if settings.embeds:
+        single = clip.n_frames == 1  # a static trial: its one frame is its key, whatever the method
+        if settings.embeds and not single:
             embeddings = embeddings or Embeddings(clip, progress)
             Y, embedding_seconds = embeddings.get(settings)
         t0 = time.perf_counter()
-        x = inputs_for(clip, settings.method, features=settings.features, embedding=Y)
-        budget = settings.budget
-        error = error_of_keys(clip, budget.measure, rebuild=settings.rebuild) if budget.max_error is not None else None
-        keys = select(x, settings.method, budget, error=error, **settings.selector_options)
+        if single:
+            keys = np.zeros(1, dtype=np.int64)
+        else:
+            x = inputs_for(clip, settings.method, features=settings.features, embedding=Y)
+            budget = settings.budget
+            error = (error_of_keys(clip, budget.measure, rebuild=settings.rebuild) if budget.max_error is not None
+                     else None)
+            keys = select(x, settings.method, budget, error=error, **settings.selector_options)
         ev = evaluate(clip, keys, rebuild=settings.rebuild)
     seconds = time.perf_counter() - t0 + (embedding_seconds or 0.0)
     curves = None

@@ -151,3 +151,14 @@ def test_non_finite_numbers_are_written_as_null_with_one_warning():
     with pytest.warns(NotFiniteWarning, match=r"2 numbers not finite, written as null: fps, errors\.mae"):
         text = dumps({"fps": math.inf, "errors": {"mae": math.nan, "rmse": 1.5}, "keys": np.array([1, 2])})
     assert json.loads(text) == {"fps": None, "errors": {"mae": None, "rmse": 1.5}, "keys": [1, 2]}
+
+
+def test_a_static_trial_of_one_frame_gives_a_record_with_the_default_method(tmp_path, capsys):
+    # Gait labs record static calibration trials of one frame (BTKData PiG_Calibration-FlatFoot-One):
+    # the default method embeds, which needs 5 frames; the one frame is its own key.
+    path = tmp_path / "static.c3d"
+    path.write_bytes(build_c3d(_walk(n_frames=1)))
+    code, out, err = run(capsys, "extract", path, "--json")
+    assert code == 0, err
+    rec = json.loads(out)
+    assert rec["keys"] == [0] and rec["n_frames"] == 1 and rec["errors"]["position_max_cm"] == 0.0

@@ -391,11 +391,12 @@ class _Worker:
 
 
 def run(formats, cases: int, seed: int, jobs: int, timeout: float, memory_mb: int, progress: bool = False,
-        generators=("mutation",)) -> dict:
+        generators=("mutation",), checkpoint=None) -> dict:
     """Fuzz each format with ``cases`` cases of each generator; return {name: summary}.
 
     The name is the format for the mutation cases (``"bvh"``) and ``"<format>:structure"``
-    for the grammar-generated ones.
+    for the grammar-generated ones. ``checkpoint(summary so far)`` is called after each
+    campaign and every 500 cases (the campaign under way marked ``"partial"``).
     """
     tmp = Path(tempfile.mkdtemp(prefix="keyposes-fuzz-"))
     summary: dict = {}
@@ -408,9 +409,16 @@ def run(formats, cases: int, seed: int, jobs: int, timeout: float, memory_mb: in
                     summary[name] = {"cases": 0, "seeds": 0, "note": "no seed files"}
                     continue
                 campaign = _Campaign(fmt, pool, seed, jobs, timeout, memory_mb, tmp, generator)
-                summary[name] = campaign.run(cases, progress)
+
+                def partial(s, name=name):
+                    if checkpoint is not None:
+                        checkpoint({**summary, name: s})
+
+                summary[name] = campaign.run(cases, progress, partial)
                 if generator != "mutation":
                     summary[name]["seeds"] = 0
+                if checkpoint is not None:
+                    checkpoint(dict(summary))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return summary
@@ -456,7 +464,8 @@ class _Campaign:
         self.workers[k] = self._spawn(k)
         self._feed(self.workers[k])
 
-    def run(self, cases: int, progress: bool) -> dict:
+    def run(self, cases: int, progress: bool, checkpoint=None) -> dict:
+        """Run the cases; ``checkpoint(partial summary)`` every 500 cases, for long runs."""
         t0 = time.monotonic()
         self.todo = iter(range(cases))
         for w in self.workers:
@@ -491,6 +500,9 @@ class _Campaign:
                     self._restart(k)
             if progress:
                 print(f"\r{self.fmt}: {done}/{cases}", end="", file=sys.stderr)
+            if checkpoint is not None and done // 500 > getattr(self, "_checked", 0):
+                self._checked = done // 500
+                checkpoint({**self._summary(done, t0), "partial": True})
         for w in self.workers:
             with contextlib.suppress(BrokenPipeError):
                 w.proc.stdin.close()
@@ -498,6 +510,9 @@ class _Campaign:
         self.sel.close()
         if progress:
             print(file=sys.stderr)
+        return self._summary(cases, t0)
+
+    def _summary(self, cases: int, t0: float) -> dict:
         c = self.counts
         return {
             "cases": cases, "seeds": len(self.pool), "seconds": round(time.monotonic() - t0, 1),
@@ -520,7 +535,8 @@ def table(summary: dict, args) -> str:
             lines.append(f"{fmt:17s} {s.get('note', '')}")
             continue
         lines.append(f"{fmt:17s} {s['seeds']:5d} {s['cases']:7d} {s['clean']:7d} {s['format_error']:9d} "
-                     f"{s['other']:6d} {s['signal']:6d} {s['timeout']:7d} {s['memory']:6d} {s['seconds']:8.1f}")
+                     f"{s['other']:6d} {s['signal']:6d} {s['timeout']:7d} {s['memory']:6d} {s['seconds']:8.1f}"
+                     + ("  (under way)" if s.get("partial") else ""))
     for fmt, s in summary.items():
         for sample in s.get("samples", []):
             lines.append(f"  {fmt} case {sample['case']}: {sample['outcome']} {sample.get('type', '')} "
@@ -553,8 +569,12 @@ def main(argv=None) -> int:
             Path(f"case{index}{suffix}").write_bytes(data)
             print(f"case{index}{suffix}")
         return 0
+    def checkpoint(so_far: dict) -> None:  # a long run's counts are on disk as it goes
+        if args.out:
+            Path(args.out).write_text(table(so_far, args))
+
     summary = run(args.formats, args.cases, args.seed, args.jobs, args.timeout, args.memory_mb,
-                  progress=not args.quiet and sys.stderr.isatty(), generators=args.generators)
+                  progress=not args.quiet and sys.stderr.isatty(), generators=args.generators, checkpoint=checkpoint)
     text = table(summary, args)
     print(text, end="")
     if args.out:

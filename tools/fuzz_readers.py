@@ -14,7 +14,9 @@ patches in the header and parameter section) and is read with :func:`keyposes.io
 
 Cases run in persistent worker processes (one interpreter reads hundreds of cases, so the
 import cost is paid once), each under an address-space limit (``RLIMIT_AS``) and watched for
-a per-case time limit. A worker that dies, overruns its memory or time is restarted and its
+a per-case time limit in CPU seconds of the worker (wall seconds where ``/proc`` is missing;
+a worker blocked for 20 times the limit is stopped too), so that a busy machine does not make
+time-outs. A worker that dies, overruns its memory or time is restarted and its
 death is charged to the case it was reading. The outcomes per format:
 
 - ``clean``: a Motion came back and is consistent (finite values for skeletal data, shapes,
@@ -308,38 +310,61 @@ def _check(motion) -> str | None:
     return None
 
 
-def worker() -> int:
-    """Read case paths from stdin, one JSON line each; answer one JSON line each on stdout."""
+def read_case(job: dict) -> dict:
+    """The outcome of reading one case (``{"path"}``, or ``{"path", "amc"}`` for ASF/AMC)."""
     import warnings
-
-    import numpy as np  # noqa: F401 (imported before the first case, not during it)
 
     from keyposes.errors import FormatError
     from keyposes.io import read
 
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the readers' own warnings (truncated, extra lines)
+            warnings.simplefilter("error", RuntimeWarning)  # numpy overflow and invalid values
+            motion = read(job["path"], amc=job["amc"]) if "amc" in job else read(job["path"])
+            problem = _check(motion)
+        return {"outcome": "clean"} if problem is None else {"outcome": "other", "type": "invalid Motion",
+                                                              "message": problem}
+    except FormatError as exc:
+        one_line = "\n" not in str(exc) and "\r" not in str(exc)
+        return {"outcome": "format_error"} if one_line else {
+            "outcome": "other", "type": "multi-line FormatError", "message": str(exc)[:300]}
+    except MemoryError:
+        return {"outcome": "memory"}
+    except BaseException as exc:  # noqa: BLE001 (this is what the fuzzer looks for)
+        return {"outcome": "other", "type": type(exc).__name__, "message": str(exc)[:300]}
+
+
+def worker() -> int:
+    """Read case paths from stdin, one JSON line each; answer one JSON line each on stdout."""
+    import numpy as np  # noqa: F401 (imported before the first case, not during it)
+
+    import keyposes.io  # noqa: F401
+
     out = sys.stdout
     for line in sys.stdin:
-        job = json.loads(line)
-        result: dict = {}
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # the readers' own warnings (truncated, extra lines)
-                warnings.simplefilter("error", RuntimeWarning)  # numpy overflow and invalid values
-                motion = read(job["path"], amc=job["amc"]) if "amc" in job else read(job["path"])
-                problem = _check(motion)
-            result = {"outcome": "clean"} if problem is None else {"outcome": "other", "type": "invalid Motion",
-                                                                     "message": problem}
-        except FormatError as exc:
-            one_line = "\n" not in str(exc) and "\r" not in str(exc)
-            result = {"outcome": "format_error"} if one_line else {
-                "outcome": "other", "type": "multi-line FormatError", "message": str(exc)[:300]}
-        except MemoryError:
-            result = {"outcome": "memory"}
-        except BaseException as exc:  # noqa: BLE001 (this is what the fuzzer looks for)
-            result = {"outcome": "other", "type": type(exc).__name__, "message": str(exc)[:300]}
-        out.write(json.dumps(result) + "\n")
+        out.write(json.dumps(read_case(json.loads(line))) + "\n")
         out.flush()
     return 0
+
+
+def recheck(fmt: str, generator: str, indices, seed: int) -> list[dict]:
+    """Cases read again one by one in this process, each with the CPU seconds it took: to tell
+    a time-out of a busy machine from a slow case (no isolation: for cases already seen to end)."""
+    pool = seeds(fmt) if generator == "mutation" else [{}]
+    out = []
+    with tempfile.TemporaryDirectory(prefix="keyposes-recheck-") as tmp:
+        for index in indices:
+            paths = {}
+            for suffix, data in make_case(fmt, index, seed, pool, generator).items():
+                paths[suffix] = str(Path(tmp) / f"case{suffix}")
+                Path(paths[suffix]).write_bytes(data)
+            job = ({"path": paths[".asf"], "amc": paths[".amc"]} if ".asf" in paths
+                   else {"path": next(iter(paths.values()))})
+            t0 = time.process_time()
+            result = read_case(job)
+            out.append({"case": index, **result, "cpu_s": round(time.process_time() - t0, 4)})
+    return out
 
 
 # --- parent side -----------------------------------------------------------------------------
@@ -376,6 +401,7 @@ class _Worker:
         job = {"path": paths[".asf"], "amc": paths[".amc"]} if ".asf" in paths else {"path": next(iter(paths.values()))}
         self.case = (fmt, index)
         self.started = time.monotonic()
+        self.cpu_started = self.cpu()
         assert self.proc.stdin is not None
         try:
             self.proc.stdin.write(json.dumps(job) + "\n")
@@ -383,6 +409,26 @@ class _Worker:
         except BrokenPipeError:
             pass  # the worker is already dead: its stdout's EOF charges this case
 
+
+    def cpu(self) -> float | None:
+        """CPU seconds the worker has used (Linux ``/proc``), or None where that cannot be read."""
+        try:
+            fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, ValueError, IndexError):
+            return None
+
+    def overran(self, limit: float) -> bool:
+        """Whether the case under way took more than ``limit`` CPU seconds (wall seconds where CPU
+        time cannot be read), or 20 times that in wall seconds (a worker blocked, not computing).
+
+        CPU time, so that a busy machine (other jobs on the cores) does not turn slow cases into
+        time-outs."""
+        wall = time.monotonic() - self.started
+        used = self.cpu()
+        if used is None or self.cpu_started is None:
+            return wall > limit
+        return used - self.cpu_started > limit or wall > 20 * limit
 
     def kill(self) -> int:
         if self.proc.poll() is None:
@@ -433,6 +479,7 @@ class _Campaign:
         self.memory_mb, self.tmp = memory_mb, tmp
         self.counts: Counter = Counter()
         self.samples: dict[str, dict] = {}
+        self.failed: list[int] = []
         self.sel = selectors.DefaultSelector()
         self.workers = [self._spawn(k) for k in range(jobs)]
         self.todo = iter(())  # set by run()
@@ -452,6 +499,8 @@ class _Campaign:
     def _record(self, index: int, result: dict) -> None:
         outcome = result["outcome"]
         self.counts[outcome] += 1
+        if outcome not in ("clean", "format_error") and len(self.failed) < 200:
+            self.failed.append(index)  # every case to reproduce (--reproduce), not one per message
         if outcome == "other":
             self.counts["other:" + result["type"]] += 1
             self.samples.setdefault(f"{result['type']}: {result['message'][:80]}", {"case": index, **result})
@@ -494,8 +543,8 @@ class _Campaign:
                 self._restart(k)
             now = time.monotonic()
             for k, w in enumerate(self.workers):
-                if w.case is not None and now - w.started > self.timeout:
-                    self._record(w.case[1], {"outcome": "timeout", "message": f"> {self.timeout:g} s"})
+                if w.case is not None and now - w.started > self.timeout and w.overran(self.timeout):
+                    self._record(w.case[1], {"outcome": "timeout", "message": f"> {self.timeout:g} s of CPU"})
                     done += 1
                     self._restart(k)
             if progress:
@@ -519,6 +568,7 @@ class _Campaign:
             **{k: c.get(k, 0) for k in ("clean", "format_error", "other", "signal", "timeout", "memory")},
             "other_by_type": {k[6:]: v for k, v in sorted(c.items()) if k.startswith("other:")},
             "samples": list(self.samples.values())[:20],
+            "failed_cases": sorted(self.failed),
         }
 
 
@@ -558,9 +608,21 @@ def main(argv=None) -> int:
     parser.add_argument("--out", help="write the table here (and JSON beside it, .json)")
     parser.add_argument("--reproduce", nargs=2, metavar=("FORMAT", "INDEX"), help="write one case to ./")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--recheck", type=int, nargs="*", metavar="INDEX",
+                        help="read these cases (default: all --cases) again in this process, with the CPU "
+                             "seconds of each: tells a time-out of a busy machine from a slow case")
     args = parser.parse_args(argv)
     if args.worker:
         return worker()
+    if args.recheck is not None:
+        for fmt in args.formats:
+            for generator in args.generators:
+                done = recheck(fmt, generator, args.recheck or range(args.cases), args.seed)
+                kinds = Counter(r["outcome"] for r in done)
+                slowest = max(done, key=lambda r: r["cpu_s"])
+                print(f"{fmt}:{generator}: {len(done)} cases, {dict(kinds)}, slowest case {slowest['case']} "
+                      f"{slowest['cpu_s']:.3f} CPU s")
+        return 0
     if args.reproduce:
         fmt, index = args.reproduce[0], int(args.reproduce[1])
         generator = args.generators[0]

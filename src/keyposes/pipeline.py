@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from keyposes.clip import Clip
-from keyposes.embedding import embed, embedding
+from keyposes.embedding import embed, embedding, min_frames
 from keyposes.errors import SettingsError
 from keyposes.evaluation import error_of_keys, evaluate
 from keyposes.features import make_clip
@@ -147,13 +147,17 @@ def extract(
                              **clip_range(motion, settings))
         check_fits(clip, settings, motion)
         Y, embedding_seconds = None, None
-        single = clip.n_frames == 1  # a static trial: its one frame is its key, whatever the method
+        # A static trial (one frame), or a clip too short to embed when no count is asked: every
+        # frame is a key (nothing to choose between; the lossless answer) instead of a refusal.
+        too_short = settings.embeds and clip.n_frames < min_frames(
+            settings.embedding, settings.embedding_options.get("n_components", 3))
+        single = clip.n_frames == 1 or (too_short and settings.budget.count(clip.n_frames) is None)
         if settings.embeds and not single:
             embeddings = embeddings or Embeddings(clip, progress)
             Y, embedding_seconds = embeddings.get(settings)
         t0 = time.perf_counter()
         if single:
-            keys = np.zeros(1, dtype=np.int64)
+            keys = np.arange(clip.n_frames, dtype=np.int64)
         else:
             x = inputs_for(clip, settings.method, features=settings.features, embedding=Y)
             budget = settings.budget

@@ -162,3 +162,14 @@ def test_a_static_trial_of_one_frame_gives_a_record_with_the_default_method(tmp_
     assert code == 0, err
     rec = json.loads(out)
     assert rec["keys"] == [0] and rec["n_frames"] == 1 and rec["errors"]["position_max_cm"] == 0.0
+
+
+def test_a_clip_too_short_to_embed_keeps_every_frame_with_the_default_method(tmp_path, capsys):
+    # ezc3d's FP_Type3.c3d holds 2 frames; t-SNE needs 5
+    path = tmp_path / "short.c3d"
+    path.write_bytes(build_c3d(_walk(n_frames=3)))
+    code, out, err = run(capsys, "extract", path, "--json")
+    assert code == 0, err
+    assert json.loads(out)["keys"] == [0, 1, 2]
+    code, _, err = run(capsys, "extract", path, "--json", "--keys", "2")  # a count asked for still needs an embedding
+    assert code == 2 and "too few" in err

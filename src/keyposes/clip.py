@@ -52,6 +52,9 @@ class Clip:
         then holds the root's path for every joint, and no joint position error is measured.
     up_axis : {"y", "z"}
         The vertical axis of ``positions`` for skeletal data (``Motion.up_axis``).
+    unseen : tuple of str
+        Marker data: the markers of the file with no sample in these frames, left out of
+        every array here (so of every error); empty for skeletal data.
     """
 
     channels: np.ndarray
@@ -65,6 +68,7 @@ class Clip:
     cm_per_unit: float = 1.0
     positions_known: bool = True
     up_axis: str = "y"
+    unseen: tuple[str, ...] = ()
 
     @property
     def n_frames(self) -> int:

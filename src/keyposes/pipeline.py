@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from keyposes.clip import NO_POSITIONS, Clip
-from keyposes.embedding import embed, embedding
+from keyposes.embedding import embed, embedding, min_frames
 from keyposes.errors import SettingsError
 from keyposes.evaluation import error_of_keys, evaluate
 from keyposes.features import make_clip
@@ -156,24 +156,35 @@ def extract(
                              **clip_range(motion, settings))
         check_fits(clip, settings, motion)
         Y, embedding_seconds = None, None
-        if settings.embeds:
+        # A static trial (one frame), or a clip too short to embed when no count is asked: every
+        # frame is a key (nothing to choose between; the lossless answer) instead of a refusal.
+        too_short = settings.embeds and clip.n_frames < min_frames(
+            settings.embedding, settings.embedding_options.get("n_components", 3))
+        single = clip.n_frames == 1 or (too_short and settings.budget.count(clip.n_frames) is None)
+        if settings.embeds and not single:
             embeddings = embeddings or Embeddings(clip, progress)
             Y, embedding_seconds = embeddings.get(settings)
         t0 = time.perf_counter()
         interpolation = getattr(settings, "interpolation", "linear")
-        played = "cubic" if interpolation == "cubic" else settings.rebuild
-        x = inputs_for(clip, settings.method, features=settings.features, embedding=Y, played=played)
-        budget = settings.budget
-        found = resolve(settings.constraints, clip, frame_budgets=budget.frame_budgets)
-        n_joints = clip.positions.shape[1]
-        rules = Rules(forced=found.forced, min_spacing=found.min_spacing or 1,
-                      frame_budgets=found.frame_matrix(n_joints))
-        error = None
-        if budget.max_error is not None:
-            error = error_of_keys(clip, budget.measure, rebuild=settings.rebuild, interpolation=interpolation,
-                                  budgets=found.budget_matrix(n_joints, budget.max_error))
-        keys = select(x, settings.method, budget, error=error, rules=rules, **settings.selector_options)
-        ev = evaluate(clip, keys, rebuild=settings.rebuild, interpolation=interpolation, contacts=found.contacts)
+        contacts = None
+        if single:  # every frame is its own key: nothing is interpolated
+            keys = np.arange(clip.n_frames, dtype=np.int64)
+            interpolation = "linear"
+        else:
+            played = "cubic" if interpolation == "cubic" else settings.rebuild
+            x = inputs_for(clip, settings.method, features=settings.features, embedding=Y, played=played)
+            budget = settings.budget
+            found = resolve(settings.constraints, clip, frame_budgets=budget.frame_budgets)
+            n_joints = clip.positions.shape[1]
+            rules = Rules(forced=found.forced, min_spacing=found.min_spacing or 1,
+                          frame_budgets=found.frame_matrix(n_joints))
+            error = None
+            if budget.max_error is not None:
+                error = error_of_keys(clip, budget.measure, rebuild=settings.rebuild, interpolation=interpolation,
+                                      budgets=found.budget_matrix(n_joints, budget.max_error))
+            keys = select(x, settings.method, budget, error=error, rules=rules, **settings.selector_options)
+            contacts = found.contacts
+        ev = evaluate(clip, keys, rebuild=settings.rebuild, interpolation=interpolation, contacts=contacts)
     seconds = time.perf_counter() - t0 + (embedding_seconds or 0.0)
     curves = None
     if Y is not None:

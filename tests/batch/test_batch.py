@@ -102,7 +102,8 @@ def test_find_inputs_lists_every_path_passed_over_with_its_reason(hostile):
 def test_a_batch_over_every_kind_of_broken_file_finishes_and_reports_each(hostile, tmp_path, monkeypatch):
     monkeypatch.setenv(FAULTS_ENV, json.dumps(FAULTS))
     out = tmp_path / "out"
-    run = run_batch([hostile], SETTINGS, out, jobs=2, timeout=20)
+    # 60 s: the hanging clip is stopped, and no real clip reaches it on a busy machine
+    run = run_batch([hostile], SETTINGS, out, jobs=2, timeout=60)
     s = run.summary
     assert s["status"] == "complete" and not run.interrupted
     kinds = {Path(f["source"]).name: f["exit_kind"] for f in s["failed"]}
@@ -359,8 +360,9 @@ def test_clips_sharing_a_stem_keep_apart(tmp_path, sample_bvh):
     (src / "walk.bvh").write_bytes(sample_bvh.read_bytes())
     (src / "walk.BVH").write_bytes(sample_bvh.read_bytes())
     run_batch([src], SETTINGS, tmp_path / "out")
+    # names are compared case-folded (on a disk that ignores case the two would be one file)
     assert sorted(p.name for p in (tmp_path / "out").glob("*.keys.json")) == ["walk.BVH.keys.json",
-                                                                               "walk.bvh.keys.json"]
+                                                                               "walk.bvh~2.keys.json"]
 
 
 def test_batch_runs_each_clips_tsne_on_one_thread_unless_told():

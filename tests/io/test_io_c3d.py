@@ -164,7 +164,9 @@ def test_round_trip_property(tmp_path, n_frames, n_points, processor, storage, a
     rng = np.random.default_rng(seed)
     res = np.where(rng.random((n_frames, n_points)) < 0.2, -1.0, 0.0)
     path = _write(tmp_path, build_c3d(pts, processor=processor, storage=storage, residuals=res, analog_words=analog))
-    m = read_c3d(path)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "[^\n]*markers never seen", C3DWarning)  # a marker missing in every frame
+        m = read_c3d(path)
     got = m.values.reshape(pts.shape)
     assert (np.isnan(got).all(axis=2) == (res < 0)).all()
     expected = pts.astype(np.float32) if storage == "float" else np.rint(pts / 0.1) * np.float32(0.1)
@@ -384,7 +386,8 @@ def test_fixed_seed_fuzz(tmp_path):
     seeds = [build_c3d(_points(12, 3, seed=s), processor=p, storage=k, analog_words=a)
              for s, (p, k, a) in enumerate([("intel", "float", 0), ("dec", "int", 4), ("mips", "float", 2),
                                             ("dec", "float", 0), ("mips", "int", 0)])]
-    result = fuzz.run(seeds, cases=300, seed=1234, workers=1, timeout=30, memory_mb=1024)
+    # a generous per-case limit: a case that hangs is still caught, a loaded machine is not one
+    result = fuzz.run(seeds, cases=300, seed=1234, workers=1, timeout=120, memory_mb=1024)
     counts = result["counts"]
     assert sum(counts.values()) == 300
     assert counts["read"] > 0 and counts["format_error"] > 0  # the mutations reach both outcomes

@@ -10,8 +10,10 @@ progress go to stderr.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 
 from keyposes.cli import batch, compare, contacts, convert, export, extract, info, plot, report
@@ -48,8 +50,32 @@ def _say(message: str) -> None:
     print(f"keyposes: {message}", file=sys.stderr)
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Every warning a command lets through is one line on stderr, as its errors are."""
+    print(f"keyposes: warning: {message}", file=sys.stderr if file is None else file)
+
+
+def _lossless_stdout() -> None:
+    """A path that is not UTF-8 (surrogate escapes) prints as its escapes (``\\udcff``), as
+    stderr already does, instead of stopping the command with a ``UnicodeEncodeError``."""
+    reconfigure = getattr(sys.stdout, "reconfigure", None)
+    if reconfigure is not None and getattr(sys.stdout, "errors", "strict") == "strict":
+        with contextlib.suppress(ValueError, OSError):  # a stream that cannot change now keeps its errors
+            reconfigure(errors="backslashreplace")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; returns the exit code (never raises for a user's mistake)."""
+    _lossless_stdout()
+    with warnings.catch_warnings():
+        # keyposes' own warnings (UserWarning subclasses) are messages to the user: shown as
+        # one line each, never raised, whatever filters the caller set up
+        warnings.simplefilter("default", UserWarning)
+        warnings.showwarning = _one_line_warning
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(None if argv is None else [str(a) for a in argv])

@@ -62,12 +62,17 @@ def main(argv=None) -> int:
     all_same = True
     with tempfile.TemporaryDirectory() as tmp:
         clips = link_database(Path(tmp) / "db", args.repeat)
-        lines.append(f"benchmarks/batch.py: {len(clips)} clips ({len(clips) // args.repeat} clips of ../shared/data "
-                     f"x {args.repeat}), rate 0.04; {os.cpu_count()} cores (shared machine)")
+        lines.append(
+            f"benchmarks/batch.py: {len(clips)} clips ({len(clips) // args.repeat} clips of ../shared/data "
+            f"x {args.repeat}), rate 0.04; {os.cpu_count()} cores (shared machine)"
+        )
         for method in args.methods.split(","):
             settings = Settings(method=method, budget=Budget(key_rate=0.04))
-            lines += ["", f"method {method}", f"{'executor':<34}{'seconds':>9}{'clips/min':>11}{'frames/s':>10}"
-                      f"{'speed-up':>10}"]
+            lines += [
+                "",
+                f"method {method}",
+                f"{'executor':<34}{'seconds':>9}{'clips/min':>11}{'frames/s':>10}{'speed-up':>10}",
+            ]
             ref_keys = None
             ref_t = None
             for label, kw in executors:
@@ -83,8 +88,11 @@ def main(argv=None) -> int:
                     ref_keys, ref_t = keys, t
                 same = keys == ref_keys
                 all_same &= same and not bad
-                lines.append(f"{label:<34}{t:>9.1f}{60 * len(clips) / t:>11.0f}{frames / t:>10.0f}{ref_t / t:>10.2f}"
-                             + ("" if same else "  KEYS DIFFER") + (f"  {bad} FAILED" if bad else ""))
+                lines.append(
+                    f"{label:<34}{t:>9.1f}{60 * len(clips) / t:>11.0f}{frames / t:>10.0f}{ref_t / t:>10.2f}"
+                    + ("" if same else "  KEYS DIFFER")
+                    + (f"  {bad} FAILED" if bad else "")
+                )
                 print(lines[-1], flush=True)
     lines += ["", f"identical keys from every executor: {all_same}"]
     text = "\n".join(lines) + "\n"

@@ -54,8 +54,9 @@ def install_addon(tmp: Path) -> None:
 
     zip_path = build_blender_addon.build(tmp / "keyposes_reduce.zip")
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.ops.preferences.extension_repo_add(name="keyposes_bench", type="LOCAL", custom_directory=str(tmp / "ext"),
-                                           use_custom_directory=True)
+    bpy.ops.preferences.extension_repo_add(
+        name="keyposes_bench", type="LOCAL", custom_directory=str(tmp / "ext"), use_custom_directory=True
+    )
     module = next(r.module for r in bpy.context.preferences.extensions.repos if r.name == "keyposes_bench")
     with contextlib.redirect_stdout(io.StringIO()):
         bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo=module, enable_on_install=True)
@@ -66,8 +67,19 @@ def cli_export(clip: Path, out: Path, budget: float, interpolation: str) -> dict
     from keyposes.cli import export as export_cli
     from keyposes.cli import main
 
-    argv = ["export", str(clip), "-o", str(out), "--method", "optimal", "--max-error", str(budget),
-            "--interpolation", interpolation, "--json"]
+    argv = [
+        "export",
+        str(clip),
+        "-o",
+        str(out),
+        "--method",
+        "optimal",
+        "--max-error",
+        str(budget),
+        "--interpolation",
+        interpolation,
+        "--json",
+    ]
     if interpolation == "linear" and "--target" in Path(export_cli.__file__).read_text():
         argv += ["--target", "blender"]  # keys budgeted on the nlerp Blender plays
     buf = io.StringIO()
@@ -114,8 +126,12 @@ def addon_rows(clip: Path, motion, budgets, interpolation: str):
 
     bpy.ops.wm.read_homefile(use_empty=True)
     with contextlib.redirect_stdout(io.StringIO()):
-        bpy.ops.import_anim.bvh(filepath=str(clip), global_scale=motion.cm_per_unit / 100.0,
-                                update_scene_fps=True, update_scene_duration=True)
+        bpy.ops.import_anim.bvh(
+            filepath=str(clip),
+            global_scale=motion.cm_per_unit / 100.0,
+            update_scene_fps=True,
+            update_scene_duration=True,
+        )
     obj = bpy.context.active_object
     source = obj.animation_data.action
     first = 2 if motion.reference_frame == 0 else 1  # Blender frame 1 is BVH frame 0
@@ -126,14 +142,16 @@ def addon_rows(clip: Path, motion, budgets, interpolation: str):
         obj.animation_data.action = source
         t0 = time.process_time()
         with contextlib.redirect_stdout(io.StringIO()):
-            bpy.ops.keyposes.reduce_to_key_poses(frame_start=int(first), budget="ERROR", max_error_cm=budget,
-                                                 method="exact", interpolation=interpolation)
+            bpy.ops.keyposes.reduce_to_key_poses(
+                frame_start=int(first), budget="ERROR", max_error_cm=budget, method="exact", interpolation=interpolation
+            )
         cpu = time.process_time() - t0
         action = obj.animation_data.action
         info = dict(action["keyposes"])
         played = float(np.linalg.norm(_heads_cm(obj, frames) - original, axis=-1).max())
-        curves = action.layers[0].strips[0].channelbags[0].fcurves if getattr(action, "layers", None) \
-            else action.fcurves
+        curves = (
+            action.layers[0].strips[0].channelbags[0].fcurves if getattr(action, "layers", None) else action.fcurves
+        )
         floats = sum(len(fc.keyframe_points) for fc in curves) * per_key
         yield budget, int(info["n_keys"]), floats, played, cpu
 
@@ -174,8 +192,9 @@ def main(argv=None) -> int:
                 record = cli_export(clip, out, budget, interpolation)
                 n_keys, played = played_export(motion, out)
                 cpu = time.process_time() - t0
-                floats = record.get("stored_floats") or n_keys * (1 + (3 if interpolation == "cubic" else 1)
-                                                                  * n_channels)
+                floats = record.get("stored_floats") or n_keys * (
+                    1 + (3 if interpolation == "cubic" else 1) * n_channels
+                )
                 rows.append((name, budget, f"{interpolation} .glb", n_keys, floats, played, cpu))
                 _line(lines, rows[-1])
         for interpolation in ("LINEAR", "BEZIER"):
@@ -184,8 +203,10 @@ def main(argv=None) -> int:
                 _line(lines, rows[-1])
     over = [r for r in rows if r[5] > r[1] + TOLERANCE_CM]
     lines.append("-" * 88)
-    lines.append(f"{len(rows)} rows; over budget: {len(over)}"
-                 + "".join(f"\n  OVER: {r[0]} {r[1]:g} cm {r[2]}: {r[5]:.4f} cm" for r in over))
+    lines.append(
+        f"{len(rows)} rows; over budget: {len(over)}"
+        + "".join(f"\n  OVER: {r[0]} {r[1]:g} cm {r[2]}: {r[5]:.4f} cm" for r in over)
+    )
     text = "\n".join(lines) + "\n"
     (HERE / "results" / "blender_played.txt").write_text(text)
     print(lines[-1])

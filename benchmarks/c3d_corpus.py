@@ -118,8 +118,9 @@ def compare(path: Path):
 def extract_record(path: Path) -> str:
     """What ``keyposes extract --json`` gives on ``path``: the record's gist, or the failure."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT / "src"), os.environ.get("PYTHONPATH")])))
-    proc = subprocess.run([sys.executable, "-m", "keyposes", "extract", "--json", str(path)],
-                          capture_output=True, text=True, env=env)
+    proc = subprocess.run(
+        [sys.executable, "-m", "keyposes", "extract", "--json", str(path)], capture_output=True, text=True, env=env
+    )
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or [""])[-1]
         return f"exit {proc.returncode}: {last[:120]}"
@@ -129,12 +130,19 @@ def extract_record(path: Path) -> str:
         return "exit 0 but no JSON record"
     e = rec["errors"]
     unseen = rec.get("markers_never_seen", [])
-    return (f"record: {rec['n_keys']} keys, {e['position_max_cm']:.3g} cm max"
-            + (f", {len(unseen)} never seen" if unseen else ""))
+    return f"record: {rec['n_keys']} keys, {e['position_max_cm']:.3g} cm max" + (
+        f", {len(unseen)} never seen" if unseen else ""
+    )
 
 
-TWINS = [("Eb015si.c3d", "Eb015pi.c3d"), ("Eb015sr.c3d", "Eb015pr.c3d"), ("sgi_int.c3d", "pc_int.c3d"),
-         ("sgi_real.c3d", "pc_real.c3d"), ("Eb015vr.c3d", "Eb015pr.c3d"), ("Dec_real.c3d", "pc_real.c3d")]
+TWINS = [
+    ("Eb015si.c3d", "Eb015pi.c3d"),
+    ("Eb015sr.c3d", "Eb015pr.c3d"),
+    ("sgi_int.c3d", "pc_int.c3d"),
+    ("sgi_real.c3d", "pc_real.c3d"),
+    ("Eb015vr.c3d", "Eb015pr.c3d"),
+    ("Dec_real.c3d", "pc_real.c3d"),
+]
 
 
 def main() -> None:
@@ -145,8 +153,10 @@ def main() -> None:
     args = ap.parse_args()
     files = sorted(p for p in args.folder.rglob("*") if p.suffix.lower() == ".c3d" and p.is_file())
     extra = " extract --json |" if args.extract else ""
-    lines = [f"| file | keyposes | ezc3d 1.7.2 | values | warnings |{extra}",
-             "|---|---|---|---|---|" + ("---|" if args.extract else "")]
+    lines = [
+        f"| file | keyposes | ezc3d 1.7.2 | values | warnings |{extra}",
+        "|---|---|---|---|---|" + ("---|" if args.extract else ""),
+    ]
     for f in files:
         ours, theirs, diff, notes = compare(f)
         row = f"| {f.relative_to(args.folder)} | {ours} | {theirs} | {diff} | {'; '.join(notes)} |"
@@ -164,9 +174,11 @@ def main() -> None:
                 warnings.simplefilter("ignore")
                 x, y = read_c3d(a[0]), read_c3d(b[0])
             same = x.values.shape == y.values.shape and np.array_equal(x.values, y.values, equal_nan=True)
-            lines.append(f"- {big} vs {little}: {x.n_frames} x {x.n_markers}, values "
-                         f"{'identical (NaN gaps included)' if same else 'DIFFER'}, markers "
-                         f"{'identical' if x.markers == y.markers else 'differ'}")
+            lines.append(
+                f"- {big} vs {little}: {x.n_frames} x {x.n_markers}, values "
+                f"{'identical (NaN gaps included)' if same else 'DIFFER'}, markers "
+                f"{'identical' if x.markers == y.markers else 'differ'}"
+            )
             print(lines[-1])
     if args.out:
         args.out.write_text("\n".join(lines) + "\n")

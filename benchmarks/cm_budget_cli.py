@@ -34,8 +34,9 @@ def run(clip: Path, args: list[str]) -> tuple[float, int, str]:
     with open("/tmp/kp_cm_budget_mem.txt", "w"):
         pass
     t0 = time.perf_counter()
-    out = subprocess.run([timer, "-f", "%M", "-o", "/tmp/kp_cm_budget_mem.txt", *cmd], capture_output=True,
-                         text=True, check=True)
+    out = subprocess.run(
+        [timer, "-f", "%M", "-o", "/tmp/kp_cm_budget_mem.txt", *cmd], capture_output=True, text=True, check=True
+    )
     seconds = time.perf_counter() - t0
     return seconds, int(Path("/tmp/kp_cm_budget_mem.txt").read_text().split()[-1]), out.stdout.splitlines()[0]
 
@@ -54,9 +55,12 @@ def main() -> None:
             if name not in best or r[0] < best[name][0]:
                 best[name] = (r[0], max(r[1], best.get(name, r)[1]), r[2])
     ref = best["uniform, 200 keys"][0]
-    lines = [f"keyposes extract on {clip.name}, fresh process each, best of {a.repeat} (interleaved)",
-             f"{platform.machine()}, 2 cores (shared); python {platform.python_version()}", "",
-             f"{'command':<40}{'best s':>8}{'x uniform':>11}{'peak MiB':>10}  keys"]
+    lines = [
+        f"keyposes extract on {clip.name}, fresh process each, best of {a.repeat} (interleaved)",
+        f"{platform.machine()}, 2 cores (shared); python {platform.python_version()}",
+        "",
+        f"{'command':<40}{'best s':>8}{'x uniform':>11}{'peak MiB':>10}  keys",
+    ]
     for name, (s, kib, line) in best.items():
         keys = re.search(r"(\d+) keys of (\d+) frames", line)
         lines.append(f"{name:<40}{s:>8.2f}{s / ref:>11.2f}{kib / 1024:>10.0f}  {keys.group(0) if keys else '?'}")

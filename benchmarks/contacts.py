@@ -44,8 +44,10 @@ def variants(budget: float, drift: float):
         ("uniform", kp.Settings(method="uniform", budget=b)),
         ("optimum", kp.Settings(method="optimal", budget=b)),
         ("+ contact keys", kp.Settings(method="optimal", budget=b, constraints=KeyConstraints(contact_keys=True))),
-        (f"+ foot drift {drift:g}", kp.Settings(method="optimal", budget=b,
-                                                 constraints=KeyConstraints(foot_drift=drift))),
+        (
+            f"+ foot drift {drift:g}",
+            kp.Settings(method="optimal", budget=b, constraints=KeyConstraints(foot_drift=drift)),
+        ),
     ]
 
 
@@ -74,10 +76,20 @@ def run(data: Path, budget: float, drift: float) -> list[dict]:
                 planted = c.in_contact[:-1, toes] & c.in_contact[1:, toes]
                 added = now & ~was
                 added_in, added_out = int((added & planted).sum()), int((added & ~planted).sum())
-            row = {"clip": path.name, "frames": r.n_frames_used, "variant": name, "keys": r.n_keys,
-                   "max_cm": e.position_max_cm, "skate_cm": e.skate_cm, "stance_drift_max_cm": e.stance_drift_max_cm,
-                   "skating_ratio_original": e.skating_ratio_original, "skating_ratio": e.skating_ratio,
-                   "added_pairs_planted": added_in, "added_pairs_swing": added_out, "cpu_s": round(cpu, 3)}
+            row = {
+                "clip": path.name,
+                "frames": r.n_frames_used,
+                "variant": name,
+                "keys": r.n_keys,
+                "max_cm": e.position_max_cm,
+                "skate_cm": e.skate_cm,
+                "stance_drift_max_cm": e.stance_drift_max_cm,
+                "skating_ratio_original": e.skating_ratio_original,
+                "skating_ratio": e.skating_ratio,
+                "added_pairs_planted": added_in,
+                "added_pairs_swing": added_out,
+                "cpu_s": round(cpu, 3),
+            }
             rows.append(row)
             say(f"{path.name:40s} {name:18s} {r.n_keys:5d} keys  max {e.position_max_cm:.3f} cm  {cpu:.1f} s")
     return rows
@@ -94,10 +106,12 @@ def table(rows: list[dict], budget: float, drift: float) -> str:
         "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
-        lines.append(f"| {r['clip']} | {r['frames']} | {r['variant']} | {r['keys']} | {r['max_cm']:.3f} | "
-                     f"{_f(r['skate_cm'], '.3f')} | {_f(r['stance_drift_max_cm'], '.3f')} | "
-                     f"{_f(r['skating_ratio_original'], '.3f')} | {_f(r['skating_ratio'], '.3f')} | "
-                     f"{_f(r['added_pairs_planted'], 'd')} / {_f(r['added_pairs_swing'], 'd')} |")
+        lines.append(
+            f"| {r['clip']} | {r['frames']} | {r['variant']} | {r['keys']} | {r['max_cm']:.3f} | "
+            f"{_f(r['skate_cm'], '.3f')} | {_f(r['stance_drift_max_cm'], '.3f')} | "
+            f"{_f(r['skating_ratio_original'], '.3f')} | {_f(r['skating_ratio'], '.3f')} | "
+            f"{_f(r['added_pairs_planted'], 'd')} / {_f(r['added_pairs_swing'], 'd')} |"
+        )
     return "\n".join(lines)
 
 
@@ -112,16 +126,20 @@ def targets(rows: list[dict], drift: float) -> list[str]:
         base, fd = v["optimum"], v[name]
         more = fd["keys"] / base["keys"] - 1.0
         drift_ok = fd["stance_drift_max_cm"] is None or fd["stance_drift_max_cm"] <= drift + 1e-9
-        out.append(f"{clip}: foot drift {_f(fd['stance_drift_max_cm'], '.3f')} cm "
-                   f"({'<=' if drift_ok else '>'} {drift:g}), {100 * more:+.1f} % keys over the plain optimum "
-                   f"({'within' if more <= 0.25 + 1e-12 else 'OVER'} 25 %)")
+        out.append(
+            f"{clip}: foot drift {_f(fd['stance_drift_max_cm'], '.3f')} cm "
+            f"({'<=' if drift_ok else '>'} {drift:g}), {100 * more:+.1f} % keys over the plain optimum "
+            f"({'within' if more <= 0.25 + 1e-12 else 'OVER'} 25 %)"
+        )
         for label, r in v.items():
             if r["skating_ratio"] is None:
                 continue
             rise = r["skating_ratio"] - r["skating_ratio_original"]
             if rise > 0.01:
-                out.append(f"  {label}: skating ratio {r['skating_ratio']:.3f}, original "
-                           f"{r['skating_ratio_original']:.3f} (+{rise:.3f}: OVER the 0.01 target)")
+                out.append(
+                    f"  {label}: skating ratio {r['skating_ratio']:.3f}, original "
+                    f"{r['skating_ratio_original']:.3f} (+{rise:.3f}: OVER the 0.01 target)"
+                )
     return out
 
 
@@ -136,13 +154,27 @@ def main(argv=None) -> int:
     import numpy
 
     rows = run(args.data, args.budget, args.drift)
-    head = (f"Feet at a {args.budget:g} cm budget (worst joint, every frame), foot drift {args.drift:g} cm; "
-            f"{platform.machine()}, 2 cores (shared by several jobs), numpy {numpy.__version__}, "
-            f"numba {numba.__version__}; CPU seconds per run in contacts.json, for information only. "
-            "Skating pairs added: frame pairs GMD counts as skating in the rebuild and not in the original, "
-            "on frames the original has that toe planted / in its swing.")
-    text = "\n".join([head, "", table(rows, args.budget, args.drift), "", "Targets, clip by clip:", "",
-                      "```", *targets(rows, args.drift), "```", ""])
+    head = (
+        f"Feet at a {args.budget:g} cm budget (worst joint, every frame), foot drift {args.drift:g} cm; "
+        f"{platform.machine()}, 2 cores (shared by several jobs), numpy {numpy.__version__}, "
+        f"numba {numba.__version__}; CPU seconds per run in contacts.json, for information only. "
+        "Skating pairs added: frame pairs GMD counts as skating in the rebuild and not in the original, "
+        "on frames the original has that toe planted / in its swing."
+    )
+    text = "\n".join(
+        [
+            head,
+            "",
+            table(rows, args.budget, args.drift),
+            "",
+            "Targets, clip by clip:",
+            "",
+            "```",
+            *targets(rows, args.drift),
+            "```",
+            "",
+        ]
+    )
     out = REPO / "benchmarks" / "results"
     (out / "contacts.txt").write_text(text)
     (out / "contacts.json").write_text(json.dumps(rows, indent=1) + "\n")
@@ -152,7 +184,7 @@ def main(argv=None) -> int:
         body = doc.read_text()
         block = f"{BEGIN}\n{text}\n{END}"
         if BEGIN in body and END in body:
-            body = body[:body.index(BEGIN)] + block + body[body.index(END) + len(END):]
+            body = body[: body.index(BEGIN)] + block + body[body.index(END) + len(END) :]
         else:
             body = body.rstrip("\n") + "\n\n## Feet at 2 cm: contact keys and foot drift\n\n" + block + "\n"
         doc.write_text(body)

@@ -57,8 +57,14 @@ def _run(args, timeout: float) -> tuple[str, str]:
     """(outcome, note) of one CLI command."""
     t0 = time.monotonic()
     try:
-        p = subprocess.run([sys.executable, "-m", "keyposes", *args], capture_output=True, text=True,
-                           timeout=timeout, env=_env(), stdin=subprocess.DEVNULL)
+        p = subprocess.run(
+            [sys.executable, "-m", "keyposes", *args],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            env=_env(),
+            stdin=subprocess.DEVNULL,
+        )
     except subprocess.TimeoutExpired:
         return "FAIL", f"time-out after {timeout:g} s"
     err = p.stderr.strip()
@@ -73,8 +79,14 @@ def _run(args, timeout: float) -> tuple[str, str]:
 
 def survey(path: Path, timeout: float) -> dict:
     row: dict = {"file": str(path)}
-    p = subprocess.run([sys.executable, "-c", FACTS, str(path)], capture_output=True, text=True, timeout=timeout,
-                       env=_env(), stdin=subprocess.DEVNULL)
+    p = subprocess.run(
+        [sys.executable, "-c", FACTS, str(path)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=_env(),
+        stdin=subprocess.DEVNULL,
+    )
     if p.returncode == 0:
         row.update(json.loads(p.stdout))
     else:
@@ -82,8 +94,9 @@ def survey(path: Path, timeout: float) -> dict:
         row.update({"format": path.suffix[1:].lower(), "read_error": err[-1][:160] if err else f"exit {p.returncode}"})
     with tempfile.TemporaryDirectory(prefix="keyposes-corpus-") as tmp:
         row["info"] = _run(["info", str(path)], timeout)
-        row["extract"] = _run(["extract", str(path), "--method", "uniform", "--rate", "0.04", "--quiet", "--out", tmp],
-                              timeout)
+        row["extract"] = _run(
+            ["extract", str(path), "--method", "uniform", "--rate", "0.04", "--quiet", "--out", tmp], timeout
+        )
         if path.suffix.lower() == ".c3d":
             row["convert"] = ("n/a", "marker data has no skeleton to write as BVH")
         else:
@@ -93,8 +106,10 @@ def survey(path: Path, timeout: float) -> dict:
 
 def table(rows, origins: dict) -> str:
     """Markdown: one row per file, named by its origin where ``origins`` knows it."""
-    head = ("| file (origin) | format | frames | size | unit (height cm, confidence) | positions | info | extract "
-            "| convert | note |")
+    head = (
+        "| file (origin) | format | frames | size | unit (height cm, confidence) | positions | info | extract "
+        "| convert | note |"
+    )
     out = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         name = origins.get(r["rel"], f"`{r['rel']}`")
@@ -109,9 +124,11 @@ def table(rows, origins: dict) -> str:
         note = note.replace("keyposes.errors.FormatError: ", "")
         note = note.replace("keyposes: error: ", "").replace("keyposes: warning: ", "warning: ")
         note = (note[:110] + "...") if len(note) > 110 else note
-        out.append(f"| {name} | {r.get('format', '')} | {r.get('frames', '')} | {r.get('size', '')} | "
-                   f"{unit} | {r.get('positions', '')} | {r['info'][0]} | {r['extract'][0]} | {r['convert'][0]} | "
-                   f"{note.replace('|', '/')} |")
+        out.append(
+            f"| {name} | {r.get('format', '')} | {r.get('frames', '')} | {r.get('size', '')} | "
+            f"{unit} | {r.get('positions', '')} | {r['info'][0]} | {r['extract'][0]} | {r['convert'][0]} | "
+            f"{note.replace('|', '/')} |"
+        )
     return "\n".join(out) + "\n"
 
 
@@ -130,8 +147,13 @@ def summary(rows) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="+", type=Path)
-    parser.add_argument("--origins", type=Path, action="append", default=[],
-                        help="TSV of file, repo, commit, path (file relative to its folder)")
+    parser.add_argument(
+        "--origins",
+        type=Path,
+        action="append",
+        default=[],
+        help="TSV of file, repo, commit, path (file relative to its folder)",
+    )
     parser.add_argument("--timeout", type=float, default=300.0, help="seconds per command")
     parser.add_argument("--out", type=Path, help="write the Markdown table here (and JSON beside it)")
     parser.add_argument("--from-json", type=Path, help="rebuild the table from a previous run's JSON")
@@ -147,8 +169,10 @@ def main(argv=None) -> int:
             row = survey(path, args.timeout)
             row["rel"] = str(path.relative_to(folder))
             rows.append(row)
-            print(f"{row['rel']}: info {row['info'][0]}, extract {row['extract'][0]}, convert {row['convert'][0]}",
-                  file=sys.stderr)
+            print(
+                f"{row['rel']}: info {row['info'][0]}, extract {row['extract'][0]}, convert {row['convert'][0]}",
+                file=sys.stderr,
+            )
     text = table(rows, origins) + "\n" + summary(rows)
     print(text, end="")
     if args.out:

@@ -83,14 +83,13 @@ def main(argv: list[str]) -> int:
             spread = ""
             if method == "tsne" and clip.n_frames <= SEED_SPREAD_MAX_FRAMES:
                 seeds = [ratio] + [
-                    100.0 * curves.select_from_embedding(embed(X, "tsne", random_state=s), fps=clip.fps).size
+                    100.0
+                    * curves.select_from_embedding(embed(X, "tsne", random_state=s), fps=clip.fps).size
                     / clip.n_frames
                     for s in (1, 2)
                 ]
                 spread = " ".join(f"{r:.1f}" for r in seeds)
-            paper = (
-                f"{p_frames:>12} {p_keys:>5} {p_ratio:>6.2f}" if p_frames else f"{'-':>12} {'-':>5} {'-':>6}"
-            )
+            paper = f"{p_frames:>12} {p_keys:>5} {p_ratio:>6.2f}" if p_frames else f"{'-':>12} {'-':>5} {'-':>6}"
             print(
                 f"{path.stem:<6} {category:<15} {method:<9} {clip.n_frames:>6} {keys.size:>5} {ratio:>6.2f} "
                 f"{seconds:>7.1f}  {paper}  {spread}",
@@ -98,8 +97,10 @@ def main(argv: list[str]) -> int:
             )
     print()
     for method, values in ratios.items():
-        print(f"# {method}: ratio % over clips min {min(values):.2f}, median {np.median(values):.2f}, "
-              f"max {max(values):.2f}")
+        print(
+            f"# {method}: ratio % over clips min {min(values):.2f}, median {np.median(values):.2f}, "
+            f"max {max(values):.2f}"
+        )
     return 0
 
 

@@ -63,7 +63,7 @@ def main(argv=None) -> int:
         motion = keyposes.read(f)
         clip = make_clip(motion)
         step = max(2, int(round(motion.fps / 10)))
-        dense = np.unique(np.r_[clip.start:motion.n_frames - 1:step, motion.n_frames - 1])
+        dense = np.unique(np.r_[clip.start : motion.n_frames - 1 : step, motion.n_frames - 1])
         k4 = n_keys_for_rate(0.04, clip.n_frames)
         sparse = optimal_path(clip.channels, max_keys=k4).keys(k4) + clip.start
         for label, keys in ((f"0.1 s ({len(dense)})", dense), (f"optimal 4% ({len(sparse)})", sparse)):
@@ -91,8 +91,10 @@ def main(argv=None) -> int:
                 d_n = np.linalg.norm(played - nlerp_cm, axis=-1)
                 d_s = np.linalg.norm(played - slerp_cm, axis=-1)
                 ok = "yes" if counts == {len(keys)} else f"NO {sorted(counts)}"
-                lines.append(f"{f.name[:38]:38s} {label:17s} {suffix:6s} {ok:>10s}  {d_n.max():8.4f}  "
-                             f"{d_s.max():11.3f}  {d_s[rows].max():7.4f}")
+                lines.append(
+                    f"{f.name[:38]:38s} {label:17s} {suffix:6s} {ok:>10s}  {d_n.max():8.4f}  "
+                    f"{d_s.max():11.3f}  {d_s[rows].max():7.4f}"
+                )
     lines.append("-" * 104)
     lines.append(f"({time.perf_counter() - t0:.0f} s)")
     text = "\n".join(lines) + "\n"

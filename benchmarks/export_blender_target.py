@@ -58,8 +58,9 @@ def main(argv=None) -> int:
             for budget in BUDGETS:
                 row = []
                 for rebuild in ("slerp", "nlerp"):
-                    settings = keyposes.Settings(method="optimal", budget=keyposes.Budget(max_error=budget),
-                                                 rebuild=rebuild)
+                    settings = keyposes.Settings(
+                        method="optimal", budget=keyposes.Budget(max_error=budget), rebuild=rebuild
+                    )
                     keys = keyposes.extract(motion, settings).keys
                     export(motion, keys, out, target="blender")
                     scene = be.import_gltf(out)

@@ -91,8 +91,10 @@ def main(argv=None) -> int:
             lmax, lmean = errors(keys, "linear")
             cmax, cmean = errors(keys, "cubic")
             ratios.append(cmean / lmean)
-            lines.append(f"{f.stem:8s} {rate:4.0%} of {n:5d}            {k:5d}   {lmax:9.2f}  {cmax:9.2f}   "
-                         f"{lmean:10.3f}  {cmean:10.3f}   {cmean / lmean:9.2f}")
+            lines.append(
+                f"{f.stem:8s} {rate:4.0%} of {n:5d}            {k:5d}   {lmax:9.2f}  {cmax:9.2f}   "
+                f"{lmean:10.3f}  {cmean:10.3f}   {cmean / lmean:9.2f}"
+            )
         for budget in BUDGETS_CM:
             c0 = time.process_time()
             lin = fewest_keys(clip, budget)
@@ -106,14 +108,19 @@ def main(argv=None) -> int:
             cmax = errors(cub.keys, "cubic")[0]
             budget_lines.append(
                 f"{f.stem:8s} {budget:4.1f} cm  {lin.n_keys:11d} {lf:7d} {c1 - c0:8.2f} | {cub.n_keys:10d} {cf:7d} "
-                f"{c2 - c1:8.2f}  {str(cub.exact):5s} | {cf / lf:19.2f}  {lmax:8.3f} {cmax:8.3f}")
+                f"{c2 - c1:8.2f}  {str(cub.exact):5s} | {cf / lf:19.2f}  {lmax:8.3f} {cmax:8.3f}"
+            )
     lines.append("-" * 104)
-    lines.append(f"cubic / linear mean error at the same keys: median {np.median(ratios):.2f}, "
-                 f"range {min(ratios):.2f} .. {max(ratios):.2f}")
+    lines.append(
+        f"cubic / linear mean error at the same keys: median {np.median(ratios):.2f}, "
+        f"range {min(ratios):.2f} .. {max(ratios):.2f}"
+    )
     budget_lines.append("-" * 124)
     fewer = [f"{c} {b:g} cm" for c, b, r in float_ratios if r < 1]
-    budget_lines.append(f"cubic stores fewer floats than linear in {len(fewer)} of {len(float_ratios)} rows"
-                        + (f": {', '.join(fewer)}" if fewer else ""))
+    budget_lines.append(
+        f"cubic stores fewer floats than linear in {len(fewer)} of {len(float_ratios)} rows"
+        + (f": {', '.join(fewer)}" if fewer else "")
+    )
     budget_lines.append(f"({time.perf_counter() - t0:.0f} s)")
     text = "\n".join(lines + budget_lines) + "\n"
     out = HERE / "results" / "export_cubic.txt"

@@ -95,20 +95,30 @@ def main(argv=None) -> int:
             ufbx_gap = np.linalg.norm(ufbx_cm - euler, axis=-1).max()
             blender_err = np.linalg.norm(blender - orig, axis=-1)
             ok = "yes" if counts == {len(keys)} else f"NO {sorted(counts)}"
-            euler_ex = kp.extract(motion, kp.Settings(method="optimal", rebuild="euler",
-                                                    budget=kp.Budget(max_error=budget)))
+            euler_ex = kp.extract(
+                motion, kp.Settings(method="optimal", rebuild="euler", budget=kp.Budget(max_error=budget))
+            )
             g_keys = np.asarray(euler_ex.keys)
-            g_max = np.linalg.norm(euler_played_positions(motion, key_poses(motion, g_keys))
-                                   - orig[: int(g_keys[-1] - g_keys[0] + 1)], axis=-1).max() \
-                if g_keys[0] == keys[0] else float("nan")
+            g_max = (
+                np.linalg.norm(
+                    euler_played_positions(motion, key_poses(motion, g_keys)) - orig[: int(g_keys[-1] - g_keys[0] + 1)],
+                    axis=-1,
+                ).max()
+                if g_keys[0] == keys[0]
+                else float("nan")
+            )
             euler_over += g_max > budget
-            lines.append(f"{f.name[:34]:34s} {budget:3g} {len(keys):5d} {slerp_max:6.3f} {fbx_max:7.3f} {gap:9.3f} "
-                         f"{ufbx_gap:7.4f} {blender_err.max():7.3f} {blender_err[rows].max():7.4f} {ok:>10s}   "
-                         f"{len(g_keys):4d}, {g_max:6.3f}")
+            lines.append(
+                f"{f.name[:34]:34s} {budget:3g} {len(keys):5d} {slerp_max:6.3f} {fbx_max:7.3f} {gap:9.3f} "
+                f"{ufbx_gap:7.4f} {blender_err.max():7.3f} {blender_err[rows].max():7.4f} {ok:>10s}   "
+                f"{len(g_keys):4d}, {g_max:6.3f}"
+            )
             print(lines[-1], flush=True)
-    lines += ["-" * 126,
-              f"FBX over its budget in {over} of {len(gaps)} rows; FBX-slerp gap: median {np.median(gaps):.3f} cm, "
-              f"largest {max(gaps):.3f} cm; keys chosen on the euler rebuild: FBX over its budget in {euler_over} rows"]
+    lines += [
+        "-" * 126,
+        f"FBX over its budget in {over} of {len(gaps)} rows; FBX-slerp gap: median {np.median(gaps):.3f} cm, "
+        f"largest {max(gaps):.3f} cm; keys chosen on the euler rebuild: FBX over its budget in {euler_over} rows",
+    ]
     text = "\n".join(lines) + "\n"
     (HERE / "results" / "export_fbx.txt").write_text(text)
     print(lines[-1])

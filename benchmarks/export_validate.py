@@ -35,20 +35,24 @@ def main(argv=None) -> int:
             motion = keyposes.read(f)
             first = 1 if motion.reference_frame == 0 else 0
             step = max(2, int(round(motion.fps / 4)))
-            keys = np.unique(np.r_[first:motion.n_frames - 1:step, motion.n_frames - 1])
+            keys = np.unique(np.r_[first : motion.n_frames - 1 : step, motion.n_frames - 1])
             for interp, suffix in (("linear", ".glb"), ("cubic", ".gltf")):
                 out = Path(tmp) / f"{f.stem}_{interp}{suffix}"
                 export(motion, keys, out, interpolation=interp)
                 paths.append(out)
-        proc = subprocess.run(["node", str(REPO / "tools" / "validate_gltf.mjs"), *map(str, paths)],
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            ["node", str(REPO / "tools" / "validate_gltf.mjs"), *map(str, paths)], capture_output=True, text=True
+        )
         reports = [json.loads(line) for line in proc.stdout.splitlines() if line.strip()]
     if len(reports) != len(paths):
         print(proc.stderr, file=sys.stderr)
         return 1
-    lines = [f"Khronos glTF Validator {reports[0]['validator']} on {len(reports)} exports "
-             f"({len(clips)} clips x linear .glb + cubic .gltf, keys every 0.25 s)", "",
-             f"{'file':48s} errors warnings infos hints"]
+    lines = [
+        f"Khronos glTF Validator {reports[0]['validator']} on {len(reports)} exports "
+        f"({len(clips)} clips x linear .glb + cubic .gltf, keys every 0.25 s)",
+        "",
+        f"{'file':48s} errors warnings infos hints",
+    ]
     issues: Counter = Counter()
     for r in reports:
         lines.append(f"{Path(r['file']).name:48s} {r['errors']:6d} {r['warnings']:8d} {r['infos']:5d} {r['hints']:5d}")

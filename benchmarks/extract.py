@@ -65,13 +65,24 @@ def main(argv=None) -> int:
         t_cli = best_of(lambda: subprocess.run(exe + ["--out", tmp], check=True, capture_output=True), args.repeats)
     rows.append(("keyposes extract tsne (CLI, fresh process)", t_cli))
     for emb in ("pca", "isomap"):
-        rows.append((f"extract {emb} (library, with reading)",
-                     best_of(lambda emb=emb: extract(read(args.clip), Settings(embedding=emb)), args.repeats)))
+        rows.append(
+            (
+                f"extract {emb} (library, with reading)",
+                best_of(lambda emb=emb: extract(read(args.clip), Settings(embedding=emb)), args.repeats),
+            )
+        )
         with tempfile.TemporaryDirectory() as tmp:
-            rows.append((f"keyposes extract {emb} (CLI, fresh process)",
-                         best_of(lambda emb=emb, tmp=tmp: subprocess.run(
-                             exe + ["--embedding", emb, "--out", tmp], check=True, capture_output=True),
-                             args.repeats)))
+            rows.append(
+                (
+                    f"keyposes extract {emb} (CLI, fresh process)",
+                    best_of(
+                        lambda emb=emb, tmp=tmp: subprocess.run(
+                            exe + ["--embedding", emb, "--out", tmp], check=True, capture_output=True
+                        ),
+                        args.repeats,
+                    ),
+                )
+            )
 
     lines = [
         f"benchmarks/extract.py on {args.clip.name}: {motion.n_frames} frames in the file, {clip.n_frames} used, "
@@ -86,9 +97,12 @@ def main(argv=None) -> int:
         "",
         f"target: extract tsne <= 1.25 x embed: library {t_lib / t_embed:.2f} x, CLI {t_cli / t_embed:.2f} x",
         "target: pca and isomap runs under 2 s: "
-        + ", ".join(f"{name.split(' (')[0].split()[-1]} {kind} {t:.2f} s"
-                    for name, t in rows if "pca" in name or "isomap" in name
-                    for kind in [("CLI" if "CLI" in name else "library")]),
+        + ", ".join(
+            f"{name.split(' (')[0].split()[-1]} {kind} {t:.2f} s"
+            for name, t in rows
+            if "pca" in name or "isomap" in name
+            for kind in [("CLI" if "CLI" in name else "library")]
+        ),
     ]
     text = "\n".join(lines) + "\n"
     print(text, end="")

@@ -36,10 +36,13 @@ def main(argv=None) -> int:
     from keyposes.io import read
     from keyposes.kinematics import joint_positions
 
-    lines = ["# keyposes FBX reader against Blender's import (bpy), against the source BVH, and 6.1 vs 7.5",
-             "", "| file | joints x frames | frames keyed on every joint | max vs Blender, all frames (cm) "
-             "| max at the keys (cm) | max vs Blender's blend of keyposes' key poses (cm) |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "# keyposes FBX reader against Blender's import (bpy), against the source BVH, and 6.1 vs 7.5",
+        "",
+        "| file | joints x frames | frames keyed on every joint | max vs Blender, all frames (cm) "
+        "| max at the keys (cm) | max vs Blender's blend of keyposes' key poses (cm) |",
+        "|---|---|---|---|---|---|",
+    ]
     for path in ref_test.BLENDER_READS:
         if not path.is_file():
             continue
@@ -50,12 +53,20 @@ def main(argv=None) -> int:
         keys = ref_test._key_frames(path, m)
         everywhere = functools.reduce(np.intersect1d, keys.values())
         d = np.linalg.norm(mine - blender, axis=-1)
-        blended = (f"{np.linalg.norm(ref_test._blended_as_blender(m, keys) - blender, axis=-1).max():.2g}"
-                   if len(everywhere) < m.n_frames else "(every frame keyed)")
-        lines.append(f"| {path.name} | {m.skeleton.n_joints} x {m.n_frames} | {len(everywhere)} | {d.max():.2g} | "
-                     f"{d[everywhere].max():.2g} | {blended} |")
-    lines += ["", "| BVH clip written as FBX by Blender in this run | up | frames | max vs the BVH (cm) |",
-              "|---|---|---|---|"]
+        blended = (
+            f"{np.linalg.norm(ref_test._blended_as_blender(m, keys) - blender, axis=-1).max():.2g}"
+            if len(everywhere) < m.n_frames
+            else "(every frame keyed)"
+        )
+        lines.append(
+            f"| {path.name} | {m.skeleton.n_joints} x {m.n_frames} | {len(everywhere)} | {d.max():.2g} | "
+            f"{d[everywhere].max():.2g} | {blended} |"
+        )
+    lines += [
+        "",
+        "| BVH clip written as FBX by Blender in this run | up | frames | max vs the BVH (cm) |",
+        "|---|---|---|---|",
+    ]
     with tempfile.TemporaryDirectory() as tmp:
         for clip in ref_test.BVH_CLIPS:
             if not clip.is_file():
@@ -63,8 +74,9 @@ def main(argv=None) -> int:
             bvh = read(clip)
             want = joint_positions(bvh) * bvh.cm_per_unit
             for up in ("Y", "Z"):
-                out = bf.export_bvh_as_fbx(clip, Path(tmp) / f"{clip.stem}_{up}.fbx", scale=bvh.cm_per_unit / 100,
-                                           axis_up=up)
+                out = bf.export_bvh_as_fbx(
+                    clip, Path(tmp) / f"{clip.stem}_{up}.fbx", scale=bvh.cm_per_unit / 100, axis_up=up
+                )
                 m = read(out)
                 idx = [m.skeleton.names.index(n) for n in bvh.skeleton.names]
                 got = (joint_positions(m) * m.cm_per_unit)[:, idx]
@@ -73,8 +85,11 @@ def main(argv=None) -> int:
     data = REPO / "tests" / "data" / "fbx"
     a = read(data / "ufbx_max_transformed_skin_6100_ascii.fbx")
     b = read(data / "ufbx_max_transformed_skin_7500_ascii.fbx")
-    lines += ["", f"FBX 6.1 ASCII vs its FBX 7.5 ASCII twin (3ds Max, 5 bones x 101 frames): max "
-              f"{np.linalg.norm(joint_positions(a) - joint_positions(b), axis=-1).max():.2g} cm"]
+    lines += [
+        "",
+        f"FBX 6.1 ASCII vs its FBX 7.5 ASCII twin (3ds Max, 5 bones x 101 frames): max "
+        f"{np.linalg.norm(joint_positions(a) - joint_positions(b), axis=-1).max():.2g} cm",
+    ]
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:

@@ -24,8 +24,16 @@ from keyposes.versions import versions
 
 REPO = Path(__file__).resolve().parents[1]
 CHROMIUM = os.environ.get("KEYPOSES_CHROMIUM", "/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 # The paper's categories that the developer set has in MotionBuilder BVH: walk, run, dance.
 COMPARE = ("02_01.bvh", "09_01.bvh", "05_02.bvh")
 LONG = "13_29.bvh"  # the paper's long sequence (Figure 23)
@@ -45,8 +53,9 @@ def screenshot(html: Path, out: Path) -> bool:
         say(f"no Chromium at {CHROMIUM}: no report screenshot")
         return False
     with sync_playwright() as pw, tempfile.TemporaryDirectory() as profile:
-        ctx = pw.chromium.launch_persistent_context(profile, executable_path=CHROMIUM, headless=True, args=ARGS,
-                                                    viewport={"width": 1240, "height": 1400})
+        ctx = pw.chromium.launch_persistent_context(
+            profile, executable_path=CHROMIUM, headless=True, args=ARGS, viewport={"width": 1240, "height": 1400}
+        )
         try:
             page = ctx.new_page()
             page.goto(html.as_uri())
@@ -89,9 +98,12 @@ def main(argv=None) -> int:
         long_ex = pipeline.extract(io.read(data / LONG))
         plot.save(plot.plot_poses(long_ex), out / "poses_long.png")
     with tempfile.TemporaryDirectory() as tmp:
-        html = report.write_report(comparisons, Path(tmp) / "report.html",
-                                   settings={"clips": list(COMPARE), "methods": list(comparison.DEFAULT_METHODS)},
-                                   versions=versions())
+        html = report.write_report(
+            comparisons,
+            Path(tmp) / "report.html",
+            settings={"clips": list(COMPARE), "methods": list(comparison.DEFAULT_METHODS)},
+            versions=versions(),
+        )
         say(f"report: {html.stat().st_size / 1e6:.1f} MB")
         screenshot(html, out / "report.png")
     say(f"done in {time.perf_counter() - t0:.0f} s -> {out}")

@@ -84,8 +84,9 @@ def memory_child(what):
 
 def child_memory(what):
     env = dict(os.environ)
-    out = subprocess.run([sys.executable, __file__, "--memory-child", what], capture_output=True, text=True,
-                         check=True, env=env)
+    out = subprocess.run(
+        [sys.executable, __file__, "--memory-child", what], capture_output=True, text=True, check=True, env=env
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -107,13 +108,22 @@ def main(argv=None) -> int:
     position_optimal.position_path(model, max_keys=3, max_segment=8)
     rows = []
     w_u, c_u, e_u = best_time(lambda: uniform_run(clip))
-    rows.append(("uniform, 200 keys: select + rebuild + errors", w_u, c_u, 1.0, 1.0,
-                 f"max {e_u['position_max_cm']:.2f} cm"))
+    rows.append(
+        ("uniform, 200 keys: select + rebuild + errors", w_u, c_u, 1.0, 1.0, f"max {e_u['position_max_cm']:.2f} cm")
+    )
     for E in (1.0, 2.0):
         w, c, res = best_time(lambda E=E: position_optimal.fewest_keys(clip, E))
-        rows.append((f"position optimal, fewest keys at {E:g} cm (max)", w, c, w / w_u, c / c_u,
-                     f"{res.n_keys} keys, exact={res.exact}, worst {res.error:.3f} cm, "
-                     f"{res.segments_costed} segments costed"))
+        rows.append(
+            (
+                f"position optimal, fewest keys at {E:g} cm (max)",
+                w,
+                c,
+                w / w_u,
+                c / c_u,
+                f"{res.n_keys} keys, exact={res.exact}, worst {res.error:.3f} cm, "
+                f"{res.segments_costed} segments costed",
+            )
+        )
     mem = {w: child_memory(w) for w in ("uniform", "fewest:1", "fewest:2")}
 
     counts = []
@@ -121,16 +131,29 @@ def main(argv=None) -> int:
         c2 = load(rel)
         k = max(3, int(round(0.1 * c2.n_frames)))
         for objective in ("max", "sse") if c2.n_frames < 300 else ("max",):
-            w, c, p = best_time(lambda c2=c2, k=k, o=objective: position_optimal.position_path(c2, max_keys=k,
-                                                                                              objective=o), 1)
-            counts.append((f"{Path(rel).name} ({c2.n_frames} frames), every count to {k}, {objective}", w, c,
-                           f"exact={p.exact}, {p.segments_costed} segments costed"))
+            w, c, p = best_time(
+                lambda c2=c2, k=k, o=objective: position_optimal.position_path(c2, max_keys=k, objective=o), 1
+            )
+            counts.append(
+                (
+                    f"{Path(rel).name} ({c2.n_frames} frames), every count to {k}, {objective}",
+                    w,
+                    c,
+                    f"exact={p.exact}, {p.segments_costed} segments costed",
+                )
+            )
     if args.long:
         k = int(round(0.1 * clip.n_frames))
         w, c, p = best_time(lambda: position_optimal.position_path(model, max_keys=k, max_segment=80), 1)
         ex = np.nonzero(p.exact_counts)[0]
-        counts.append((f"13_29 ({clip.n_frames} frames), every count to {k}, max, segments <= 80", w, c,
-                       f"certified exact for {ex.size} counts" + (f" (from {ex.min()})" if ex.size else "")))
+        counts.append(
+            (
+                f"13_29 ({clip.n_frames} frames), every count to {k}, max, segments <= 80",
+                w,
+                c,
+                f"certified exact for {ex.size} counts" + (f" (from {ex.min()})" if ex.size else ""),
+            )
+        )
 
     lines = [
         f"position-space optimum on 13_29.bvh: {clip.n_frames} frames x {clip.positions.shape[1]} joints",

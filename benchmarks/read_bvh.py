@@ -74,8 +74,9 @@ def main(argv=None) -> int:
     for _ in range(max(3, args.repeats // 5)):
         t0 = time.perf_counter()
         keyposes_write()
-        best["keyposes.io.write_bvh (whole file)"] = min(best["keyposes.io.write_bvh (whole file)"],
-                                                         time.perf_counter() - t0)
+        best["keyposes.io.write_bvh (whole file)"] = min(
+            best["keyposes.io.write_bvh (whole file)"], time.perf_counter() - t0
+        )
     out_path.unlink(missing_ok=True)
 
     ours = best["keyposes.io.read_bvh (whole file)"]

@@ -41,6 +41,7 @@ def main(argv=None) -> int:
         "|---|---|---|---|---|",
     ]
     for p in map(Path, args.paths):
+
         def ours(p=p):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -57,8 +58,10 @@ def main(argv=None) -> int:
                 fn()
                 best[name] = min(best[name], time.perf_counter() - t0)
         m = ours()
-        lines.append(f"| {p.name} | {m.n_frames} x {m.n_markers} | {best['keyposes'] * 1e3:.1f} | "
-                     f"{best['ezc3d'] * 1e3:.1f} | {best['keyposes'] / best['ezc3d']:.2f} |")
+        lines.append(
+            f"| {p.name} | {m.n_frames} x {m.n_markers} | {best['keyposes'] * 1e3:.1f} | "
+            f"{best['ezc3d'] * 1e3:.1f} | {best['keyposes'] / best['ezc3d']:.2f} |"
+        )
     text = "\n".join(lines)
     print(text)
     if args.out:

@@ -86,8 +86,13 @@ def main(argv=None) -> int:
                     theirs = min(theirs, time.process_time() - t0)
                 except RuntimeError as exc:
                     text = str(exc)
-                    blender_error = ("ASCII FBX not supported" if "ASCII" in text else
-                                     "FBX before 7.1 not supported" if "unsupported" in text else text[:60])
+                    blender_error = (
+                        "ASCII FBX not supported"
+                        if "ASCII" in text
+                        else "FBX before 7.1 not supported"
+                        if "unsupported" in text
+                        else text[:60]
+                    )
         rows.append((p.name, p.stat().st_size, m, ours, theirs, blender_error))
 
     lines = [
@@ -104,8 +109,10 @@ def main(argv=None) -> int:
         kind = f"{version // 1000}.{version % 1000 // 100} {'binary' if m.meta['binary'] else 'ASCII'}"
         ratio = f"{theirs / ours:.1f}" if err is None and ours > 0 else "-"
         blender = f"{theirs:.3f}" if err is None else f"cannot read: {err}"
-        lines.append(f"| {name} | {size / 1000:.0f} | {kind} | {m.skeleton.n_joints} x {m.n_frames} | "
-                     f"{ours:.3f} | {blender} | {ratio} |")
+        lines.append(
+            f"| {name} | {size / 1000:.0f} | {kind} | {m.skeleton.n_joints} x {m.n_frames} | "
+            f"{ours:.3f} | {blender} | {ratio} |"
+        )
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:

@@ -34,21 +34,40 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 
 def wide_bvh(n_joints: int) -> str:
-    parts = ["HIERARCHY", "ROOT r", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation "
-             "Xrotation Yrotation"]
+    parts = [
+        "HIERARCHY",
+        "ROOT r",
+        "{",
+        "OFFSET 0 0 0",
+        "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+    ]
     for i in range(n_joints - 1):
-        parts += [f"JOINT j{i}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation",
-                  "End Site", "{", "OFFSET 0 1 0", "}", "}"]
+        parts += [
+            f"JOINT j{i}",
+            "{",
+            "OFFSET 0 1 0",
+            "CHANNELS 3 Zrotation Xrotation Yrotation",
+            "End Site",
+            "{",
+            "OFFSET 0 1 0",
+            "}",
+            "}",
+        ]
     parts += ["}", "MOTION", "Frames: 1", "Frame Time: 0.01", " ".join(["0"] * (6 + 3 * (n_joints - 1)))]
     return "\n".join(parts) + "\n"
 
 
 def wide_asf(n_bones: int) -> tuple[str, str]:
-    bones = "".join(f"begin\nid {i}\nname b{i}\ndirection 0 1 0\nlength 1\naxis 0 0 0 XYZ\ndof rx ry rz\nend\n"
-                    for i in range(n_bones))
-    asf = (":units\n length 0.45\n angle deg\n:root\n order TX TY TZ RX RY RZ\n axis XYZ\n position 0 0 0\n"
-           f" orientation 0 0 0\n:bonedata\n{bones}:hierarchy\nbegin\nroot "
-           + " ".join(f"b{i}" for i in range(n_bones)) + "\nend\n")
+    bones = "".join(
+        f"begin\nid {i}\nname b{i}\ndirection 0 1 0\nlength 1\naxis 0 0 0 XYZ\ndof rx ry rz\nend\n"
+        for i in range(n_bones)
+    )
+    asf = (
+        ":units\n length 0.45\n angle deg\n:root\n order TX TY TZ RX RY RZ\n axis XYZ\n position 0 0 0\n"
+        f" orientation 0 0 0\n:bonedata\n{bones}:hierarchy\nbegin\nroot "
+        + " ".join(f"b{i}" for i in range(n_bones))
+        + "\nend\n"
+    )
     frame = "root 0 0 0 0 0 0\n" + "".join(f"b{i} 1 2 3\n" for i in range(n_bones))
     return asf, f":DEGREES\n1\n{frame}2\n{frame}"
 
@@ -104,19 +123,25 @@ def main() -> None:
         p = tmp / f"labels{n}.c3d"
         pts = np.random.default_rng(0).uniform(10, 500, size=(2, n, 3))
         # 255 labels a record at most: LABELS, then LABELS2, LABELS3, ... as capture systems write them
-        more = b"".join(param(f"LABELS{k}", 1, ["A"] * min(255, n - 255 * (k - 1)), "intel")
-                        for k in range(2, (n + 254) // 255 + 1))
-        p.write_bytes(build_c3d(pts, labels=["A"] * min(n, 255), extra_params=more,
-                                used=n if n < 32768 else n - 65536))
+        more = b"".join(
+            param(f"LABELS{k}", 1, ["A"] * min(255, n - 255 * (k - 1)), "intel") for k in range(2, (n + 254) // 255 + 1)
+        )
+        p.write_bytes(build_c3d(pts, labels=["A"] * min(n, 255), extra_params=more, used=n if n < 32768 else n - 65536))
         measure(f"C3D {n} markers labelled 'A'", p)
 
     ref = rows[0][2] / rows[0][1]
-    lines = ["keyposes reader limits: CPU seconds (best of 3) of keyposes.io.read; shared 2-core machine,",
-             f"MAX_JOINTS {MAX_JOINTS}, MAX_MARKERS {MAX_MARKERS}", "",
-             "| file | bytes | CPU s | us per KB | per byte vs reference | outcome |", "|---|---|---|---|---|---|"]
+    lines = [
+        "keyposes reader limits: CPU seconds (best of 3) of keyposes.io.read; shared 2-core machine,",
+        f"MAX_JOINTS {MAX_JOINTS}, MAX_MARKERS {MAX_MARKERS}",
+        "",
+        "| file | bytes | CPU s | us per KB | per byte vs reference | outcome |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, size, seconds, outcome in rows:
-        lines.append(f"| {name} | {size:,} | {seconds:.3f} | {1e9 * seconds / size:.1f} | "
-                     f"{seconds / size / ref:.1f}x | {outcome} |")
+        lines.append(
+            f"| {name} | {size:,} | {seconds:.3f} | {1e9 * seconds / size:.1f} | "
+            f"{seconds / size / ref:.1f}x | {outcome} |"
+        )
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:

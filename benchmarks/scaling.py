@@ -41,8 +41,16 @@ COMMANDS = {
 }
 OPTIONAL = {
     "extract optimal --rate 0.04": ["extract", "{clip}", "--method", "optimal", "--rate", "0.04"],
-    "extract optimal --rate 0.04 --max-seg 240": ["extract", "{clip}", "--method", "optimal", "--rate", "0.04",
-                                                 "--max-segment", "240"],
+    "extract optimal --rate 0.04 --max-seg 240": [
+        "extract",
+        "{clip}",
+        "--method",
+        "optimal",
+        "--rate",
+        "0.04",
+        "--max-segment",
+        "240",
+    ],
     "extract optimal --max-error 5 (cm)": ["extract", "{clip}", "--method", "optimal", "--max-error", "5"],
 }
 
@@ -127,16 +135,23 @@ def main(argv=None) -> int:
             prev = r
     lines.append("")
     ok_linear = [v for v in verdicts if v[3] <= 1.3]
-    lines.append(f"goal: every step within 1.3x of linear: {len(ok_linear)} of {len(verdicts)} steps"
-                 + ("" if len(ok_linear) == len(verdicts) else " (not met: " + ", ".join(
-                     f"{n} {a}->{b} {x:.2f}" for n, a, b, x in verdicts if x > 1.3) + ")"))
+    lines.append(
+        f"goal: every step within 1.3x of linear: {len(ok_linear)} of {len(verdicts)} steps"
+        + (
+            ""
+            if len(ok_linear) == len(verdicts)
+            else " (not met: " + ", ".join(f"{n} {a}->{b} {x:.2f}" for n, a, b, x in verdicts if x > 1.3) + ")"
+        )
+    )
     mbs = [r["mb"] for rows in results.values() for r in rows if r["status"] == "ok"]
     lines.append(f"goal: every run under 4 GB: largest {max(mbs):.0f} MB" + ("" if max(mbs) < 4096 else " (not met)"))
     uni = results["extract uniform"]
     if all(r["status"] == "ok" for r in uni[1:]):
         x = uni[2]["seconds"] / uni[1]["seconds"]
-        lines.append(f"goal: 100,000-frame uniform extract under 5x its 20,000-frame time: {x:.2f}x"
-                     + ("" if x < 5 else " (not met)"))
+        lines.append(
+            f"goal: 100,000-frame uniform extract under 5x its 20,000-frame time: {x:.2f}x"
+            + ("" if x < 5 else " (not met)")
+        )
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:

@@ -117,8 +117,7 @@ def main(path=DEFAULT):
         rows.append((f"{name}, {k4} keys (4%)", sec, f"SSE {sse:.4g}"))
 
     sec, path_all = best_time(lambda: optimal.optimal_path(X, max_keys=k10))
-    rows.append((f"optimal sse, every count 2..{k10} (10%)", sec,
-                 f"SSE at {k4}: {path_all.errors[k4]:.4g}"))
+    rows.append((f"optimal sse, every count 2..{k10} (10%)", sec, f"SSE at {k4}: {path_all.errors[k4]:.4g}"))
     sec_nt, path_nt = best_time(lambda: optimal.optimal_path(X, max_keys=k10, table_bytes=0), repeats=1)
     same = np.allclose(path_nt.errors[2:], path_all.errors[2:], rtol=1e-9)
     rows.append(("  same without the cost table (bound path)", sec_nt, f"same optimum: {same}"))
@@ -132,23 +131,36 @@ def main(path=DEFAULT):
     n_timed = 20
     naive_sec, _ = best_time(partial(_naive_layers, table, n_timed), repeats=1)
     naive_total = table_sec + naive_sec * (k10 - 1) / n_timed
-    rows.append((f"naive DP, every count to {k10} (EXTRAPOLATED from {n_timed} layers)", naive_total,
-                 f"table {table_sec:.2f} s + {naive_sec / n_timed * 1e3:.1f} ms/layer"))
+    rows.append(
+        (
+            f"naive DP, every count to {k10} (EXTRAPOLATED from {n_timed} layers)",
+            naive_total,
+            f"table {table_sec:.2f} s + {naive_sec / n_timed * 1e3:.1f} ms/layer",
+        )
+    )
     del table
 
     with tempfile.TemporaryDirectory() as tmp:
         npy = Path(tmp) / "channels.npy"
         np.save(npy, X)
-        out = subprocess.run([sys.executable, __file__, "--memory-child", str(npy), str(k10)],
-                             capture_output=True, text=True, check=True).stdout.split()
+        out = subprocess.run(
+            [sys.executable, __file__, "--memory-child", str(npy), str(k10)], capture_output=True, text=True, check=True
+        ).stdout.split()
     before, after = float(out[0]), float(out[1])
-    rows.append((f"optimal sse to {k10}: peak memory (RSS growth)", None,
-                 f"{after - before:.0f} MiB (process peak {after:.0f} MiB, {before:.0f} before the call)"))
+    rows.append(
+        (
+            f"optimal sse to {k10}: peak memory (RSS growth)",
+            None,
+            f"{after - before:.0f} MiB (process peak {after:.0f} MiB, {before:.0f} before the call)",
+        )
+    )
 
     lines = [
         f"selectors on {Path(path).name}: {n} frames x {X.shape[1]} channels",
-        (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, numpy {np.__version__}, "
-         f"numba {numba.__version__}; best of {REPEATS} warm runs, wall-clock"),
+        (
+            f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, numpy {np.__version__}, "
+            f"numba {numba.__version__}; best of {REPEATS} warm runs, wall-clock"
+        ),
         "",
         f"{'what':<62} {'seconds':>8}  notes",
         "-" * 100,
@@ -156,8 +168,11 @@ def main(path=DEFAULT):
     for what, sec, note in rows:
         s = f"{sec:8.3f}" if sec is not None else f"{'':8}"
         lines.append(f"{what:<62} {s}  {note}")
-    lines += ["", "first call (numba compile or cache load), seconds: "
-              + ", ".join(f"{k} {v:.2f}" for k, v in compile_times.items())]
+    lines += [
+        "",
+        "first call (numba compile or cache load), seconds: "
+        + ", ".join(f"{k} {v:.2f}" for k, v in compile_times.items()),
+    ]
     text = "\n".join(lines) + "\n"
     print(text)
     (HERE / "results").mkdir(exist_ok=True)

@@ -56,12 +56,13 @@ def _heavy(argv: list[str]) -> list[str]:
     """The heavy libraries a command leaves loaded (the same command run once more, in a fresh
     interpreter that then lists them)."""
     if argv[1] == "-m":
-        body = (f"sys.argv = {['keyposes', *argv[3:]]!r}\n"
-                "try:\n    runpy.run_module('keyposes', run_name='__main__')\nexcept SystemExit:\n    pass\n")
+        body = (
+            f"sys.argv = {['keyposes', *argv[3:]]!r}\n"
+            "try:\n    runpy.run_module('keyposes', run_name='__main__')\nexcept SystemExit:\n    pass\n"
+        )
     else:
         body = argv[2] + "\n"
-    code = (f"import runpy, sys\n{body}"
-            f"sys.stderr.write(','.join(m for m in {HEAVY!r} if m in sys.modules) + '\\n')\n")
+    code = f"import runpy, sys\n{body}sys.stderr.write(','.join(m for m in {HEAVY!r} if m in sys.modules) + '\\n')\n"
     err = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, env=ENV).stderr
     last = err.strip().splitlines()[-1] if err.strip() else ""
     return [m for m in last.split(",") if m]
@@ -81,14 +82,14 @@ def main(argv=None) -> int:
     cpu: dict[str, list[float]] = {n: [] for n in names}
     wall: dict[str, list[float]] = {n: [] for n in names}
     for r in range(args.repeats):
-        for n in names[r % len(names):] + names[: r % len(names)]:
+        for n in names[r % len(names) :] + names[: r % len(names)]:
             c, w = _run(COMMANDS[n])
             cpu[n].append(c)
             wall[n].append(w)
     ref = names[0]
     c0, w0 = statistics.median(cpu[ref]), statistics.median(wall[ref])
     lines = [
-        "# keyposes start-up, as ratios to `python -c \"import numpy\"` in the same run",
+        '# keyposes start-up, as ratios to `python -c "import numpy"` in the same run',
         f"# {platform.python_implementation()} {platform.python_version()}, {platform.machine()}, "
         f"{os.cpu_count()} cores; a machine SHARED with other jobs (ratios, not times, are the result); "
         f"{args.repeats} interleaved runs each, medians; byte-code caches on {env_note}".rstrip(),

@@ -40,8 +40,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clips", nargs="*", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--variants", default=None,
-                    help="comma-separated subset of the variants (the first is the reference)")
+    ap.add_argument(
+        "--variants", default=None, help="comma-separated subset of the variants (the first is the reference)"
+    )
     args = ap.parse_args(argv)
 
     from keyposes.embedding.progress import TsneProgress
@@ -54,8 +55,13 @@ def main(argv=None) -> int:
     clips = args.clips or sorted(DATA.glob("*.bvh"))
     # "seed 1" is the full run with another seed: how far the method moves by itself, the
     # yardstick for the other rows' overlaps
-    variants = [("full", 1, {}), ("seed 1", 1, {"random_state": 1}), ("stride 2", 2, {}), ("stride 4", 4, {}),
-                ("500 iterations", 1, {"max_iter": 500})]
+    variants = [
+        ("full", 1, {}),
+        ("seed 1", 1, {"random_state": 1}),
+        ("stride 2", 2, {}),
+        ("stride 4", 4, {}),
+        ("500 iterations", 1, {"max_iter": 500}),
+    ]
     if args.variants:
         wanted = args.variants.split(",")
         variants = [v for v in variants if v[0] in wanted]
@@ -91,8 +97,11 @@ def main(argv=None) -> int:
                 f"{e['mae']:>8.3f}{e['position_mean_cm']:>9.2f}{e['position_max_cm']:>8.1f}"
             )
             print(lines[-1], flush=True)
-    lines += ["", "progress estimate of the full run (rate over the first 10 iterations) against the actual time:",
-              f"{'clip':<8}{'expected s':>11}{'actual s':>10}{'actual/expected':>16}"]
+    lines += [
+        "",
+        "progress estimate of the full run (rate over the first 10 iterations) against the actual time:",
+        f"{'clip':<8}{'expected s':>11}{'actual s':>10}{'actual/expected':>16}",
+    ]
     for stem, est, act in estimates:
         lines.append(f"{stem:<8}{est:>11.1f}{act:>10.1f}{act / est:>16.2f}")
     text = "\n".join(lines) + "\n"

@@ -45,10 +45,19 @@ def synthetic_clip(n_frames=80, n_joints=5, seed=0):
     channels = np.concatenate([root, degrees], axis=1)
     rotation_columns = np.r_[np.zeros(3, bool), np.ones(3 * n_joints, bool)]
     offsets = np.array([0.0, 10.0, 0.0])
-    positions = root[:, None, :] + np.cumsum(np.broadcast_to(offsets, (n_joints, 3)), axis=0)[None] \
+    positions = (
+        root[:, None, :]
+        + np.cumsum(np.broadcast_to(offsets, (n_joints, 3)), axis=0)[None]
         + 2.0 * smooth_noise(n_joints, 3)
-    return Clip(channels=channels, rotation_columns=rotation_columns, positions=positions,
-                quaternions=q, joint_names=tuple(f"j{i}" for i in range(n_joints)), fps=30.0)
+    )
+    return Clip(
+        channels=channels,
+        rotation_columns=rotation_columns,
+        positions=positions,
+        quaternions=q,
+        joint_names=tuple(f"j{i}" for i in range(n_joints)),
+        fps=30.0,
+    )
 
 
 # --------------------------------------------------------------------------- figures and report
@@ -56,13 +65,38 @@ def synthetic_clip(n_frames=80, n_joints=5, seed=0):
 # (Clip, Result, Extraction, Comparison), so a renamed field breaks these tests too.
 
 JOINTS = (
-    "Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot",
-    "Spine", "Neck", "Head", "LeftArm", "LeftForeArm", "RightArm", "RightForeArm",
+    "Hips",
+    "LeftUpLeg",
+    "LeftLeg",
+    "LeftFoot",
+    "RightUpLeg",
+    "RightLeg",
+    "RightFoot",
+    "Spine",
+    "Neck",
+    "Head",
+    "LeftArm",
+    "LeftForeArm",
+    "RightArm",
+    "RightForeArm",
 )
 PARENTS = np.array([-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 8, 10, 8, 12])
 SUFFIX_JOINTS = (
-    "joint_Root", "Hips", "UpperLeg_L", "LowerLeg_L", "Foot_L", "UpperLeg_R", "LowerLeg_R", "Foot_R",
-    "Spine", "Neck", "Head", "UpperArm_L", "LowerArm_L", "UpperArm_R", "LowerArm_R",
+    "joint_Root",
+    "Hips",
+    "UpperLeg_L",
+    "LowerLeg_L",
+    "Foot_L",
+    "UpperLeg_R",
+    "LowerLeg_R",
+    "Foot_R",
+    "Spine",
+    "Neck",
+    "Head",
+    "UpperArm_L",
+    "LowerArm_L",
+    "UpperArm_R",
+    "LowerArm_R",
 )
 HOSTILE = "<script>window.__pwned=1</script>"
 HOSTILE_SOURCE = 'evil/"><img src=x onerror="window.__pwned=2">.bvh'
@@ -103,9 +137,24 @@ def walking_positions(n_frames=240, *, fps=120.0, speed_cm_s=120.0, heading_deg=
     return P
 
 
-def make_extraction(P, R, keys, *, start=1, method="curves", embedding="tsne", joint_names=JOINTS,
-                    parents=PARENTS, source="walk/synthetic_walk.bvh", Y=None, curves=None, fps=120.0,
-                    channel_error=None, position_error=None, seconds=0.25):
+def make_extraction(
+    P,
+    R,
+    keys,
+    *,
+    start=1,
+    method="curves",
+    embedding="tsne",
+    joint_names=JOINTS,
+    parents=PARENTS,
+    source="walk/synthetic_walk.bvh",
+    Y=None,
+    curves=None,
+    fps=120.0,
+    channel_error=None,
+    position_error=None,
+    seconds=0.25,
+):
     """An :class:`~keyposes.result.Extraction` of positions ``P`` rebuilt as ``R`` from ``keys``
     (rows), with its errors computed from them (``parents=None``: marker data)."""
     from keyposes.result import Errors, Extraction, Result
@@ -120,27 +169,59 @@ def make_extraction(P, R, keys, *, start=1, method="curves", embedding="tsne", j
     skeleton = None
     if parents is not None:
         names = tuple(joint_names)
-        skeleton = Skeleton(names=names, parents=parents, offsets=np.zeros((len(names), 3)),
-                            channels=tuple(() for _ in names))
-    clip = Clip(channels=P.reshape(n, -1), rotation_columns=np.zeros(P[0].size, bool), positions=P,
-                quaternions=None, joint_names=tuple(joint_names), fps=fps, start=start, skeleton=skeleton)
+        skeleton = Skeleton(
+            names=names, parents=parents, offsets=np.zeros((len(names), 3)), channels=tuple(() for _ in names)
+        )
+    clip = Clip(
+        channels=P.reshape(n, -1),
+        rotation_columns=np.zeros(P[0].size, bool),
+        positions=P,
+        quaternions=None,
+        joint_names=tuple(joint_names),
+        fps=fps,
+        start=start,
+        skeleton=skeleton,
+    )
     wf, wj = np.unravel_index(np.nanargmax(dist), dist.shape)
     errors = Errors(
-        mae=float(np.nanmean(ce)), rmse=float(np.sqrt(np.nanmean(ce ** 2))), max_abs=float(np.nanmax(ce)),
-        max_abs_frame=int(np.nanargmax(ce)) + start, max_abs_channel=f"{joint_names[0]}.Xposition",
-        position_mean_cm=float(np.nanmean(pe)), position_p99_cm=float(np.nanpercentile(pe, 99)),
-        position_max_cm=float(np.nanmax(dist)), position_max_frame=int(wf) + start,
+        mae=float(np.nanmean(ce)),
+        rmse=float(np.sqrt(np.nanmean(ce**2))),
+        max_abs=float(np.nanmax(ce)),
+        max_abs_frame=int(np.nanargmax(ce)) + start,
+        max_abs_channel=f"{joint_names[0]}.Xposition",
+        position_mean_cm=float(np.nanmean(pe)),
+        position_p99_cm=float(np.nanpercentile(pe, 99)),
+        position_max_cm=float(np.nanmax(dist)),
+        position_max_frame=int(wf) + start,
         position_max_joint=joint_names[wj],
     )
     settings = Settings(method=method, embedding=embedding or "tsne")
     embeds = settings.embeds
     result = Result(
-        source=source, format="bvh", n_frames=n + start, frames_used=(start, start + n - 1), reference_frame=None,
-        fps=fps, method=method, embedding=embedding if embeds else None, keys=tuple(keys + start), errors=errors,
-        settings=settings, length_unit="cm", cm_per_unit=1.0, seconds=seconds,
+        source=source,
+        format="bvh",
+        n_frames=n + start,
+        frames_used=(start, start + n - 1),
+        reference_frame=None,
+        fps=fps,
+        method=method,
+        embedding=embedding if embeds else None,
+        keys=tuple(keys + start),
+        errors=errors,
+        settings=settings,
+        length_unit="cm",
+        cm_per_unit=1.0,
+        seconds=seconds,
     )
-    return Extraction(result=result, clip=clip, Y=Y if embeds else None, curves=curves if embeds else None,
-                      rebuilt_positions=R, channel_error=ce, position_error=pe)
+    return Extraction(
+        result=result,
+        clip=clip,
+        Y=Y if embeds else None,
+        curves=curves if embeds else None,
+        rebuilt_positions=R,
+        channel_error=ce,
+        position_error=pe,
+    )
 
 
 def _interp(P, keys):
@@ -148,8 +229,18 @@ def _interp(P, keys):
     return reference_rebuild(flat, keys).reshape(P.shape)
 
 
-def synthetic_extraction(*, n_frames=240, keys=None, start=1, method="curves", embedding="tsne",
-                         joint_names=JOINTS, source="walk/synthetic_walk.bvh", heading_deg=0.0, scale_error=1.0):
+def synthetic_extraction(
+    *,
+    n_frames=240,
+    keys=None,
+    start=1,
+    method="curves",
+    embedding="tsne",
+    joint_names=JOINTS,
+    source="walk/synthetic_walk.bvh",
+    heading_deg=0.0,
+    scale_error=1.0,
+):
     """An extraction of the synthetic walk (``keys`` are rows; by default every 17th)."""
     P = walking_positions(n_frames, heading_deg=heading_deg)
     if keys is None:
@@ -160,8 +251,18 @@ def synthetic_extraction(*, n_frames=240, keys=None, start=1, method="curves", e
     t = np.linspace(0, 4 * np.pi, n_frames)
     curves = np.stack([10 * np.sin(t), 8 * np.cos(0.5 * t), 5 * np.sin(1.5 * t + 0.3)], axis=1)
     Y = curves + np.random.default_rng(0).normal(0, 0.3, curves.shape)
-    return make_extraction(P, R, keys, start=start, method=method, embedding=embedding, joint_names=joint_names,
-                           source=source, Y=Y, curves=curves)
+    return make_extraction(
+        P,
+        R,
+        keys,
+        start=start,
+        method=method,
+        embedding=embedding,
+        joint_names=joint_names,
+        source=source,
+        Y=Y,
+        curves=curves,
+    )
 
 
 def marker_extraction(keys=None):
@@ -177,8 +278,16 @@ def marker_extraction(keys=None):
     dist = np.linalg.norm(P - R, axis=2)
     pe = np.nanmean(np.where(np.isfinite(dist), dist, 0.0), axis=1)
     pe[50] = np.nan
-    return make_extraction(P, R, keys, method="uniform", joint_names=tuple(f"M{i}" for i in range(len(JOINTS))),
-                           parents=None, position_error=pe, channel_error=np.nan_to_num(pe))
+    return make_extraction(
+        P,
+        R,
+        keys,
+        method="uniform",
+        joint_names=tuple(f"M{i}" for i in range(len(JOINTS))),
+        parents=None,
+        position_error=pe,
+        channel_error=np.nan_to_num(pe),
+    )
 
 
 def static_root_extraction(**kw):
@@ -190,8 +299,9 @@ def static_root_extraction(**kw):
     R = np.concatenate([np.zeros((n, 1, 3)), base.rebuilt_positions], axis=1)
     parents = np.r_[-1, PARENTS + 1]
     parents[1] = 0
-    return make_extraction(P, R, base.key_rows, method="uniform", joint_names=SUFFIX_JOINTS, parents=parents,
-                           source=base.source)
+    return make_extraction(
+        P, R, base.key_rows, method="uniform", joint_names=SUFFIX_JOINTS, parents=parents, source=base.source
+    )
 
 
 def synthetic_comparison(*, n_frames=240, source="walk/synthetic_walk.bvh", joint_names=JOINTS, scale=1.0):
@@ -214,8 +324,14 @@ def synthetic_comparison(*, n_frames=240, source="walk/synthetic_walk.bvh", join
         "optimal": (counts, 12.0 / counts),
         "curves:tsne": (np.array([k]), np.array([results["curves:tsne"].result.errors.mae])),
     }
-    return Comparison(source=source, n_frames=n_frames + 1, frames_used=(1, n_frames), n_keys=k, results=results,
-                      error_curves=error_curves)
+    return Comparison(
+        source=source,
+        n_frames=n_frames + 1,
+        frames_used=(1, n_frames),
+        n_keys=k,
+        results=results,
+        error_curves=error_curves,
+    )
 
 
 def hostile_joints():
@@ -260,14 +376,32 @@ Frame Time: 0.0333333
 #: Rest offsets of the 22 body joints from their parents, metres, y up (the models' own axes),
 #: a made-up adult (the pelvis 25 cm below the model's origin, as in the official models, so
 #: that ``trans`` holds the feet on the floor at z = 0): only the tree and the layout are the family's.
-BODY_OFFSETS = np.array([
-    [0.0, -0.25, 0.02], [0.07, -0.09, 0.0], [-0.07, -0.09, 0.0], [0.0, 0.11, -0.02],
-    [0.04, -0.38, 0.0], [-0.04, -0.38, 0.0], [0.0, 0.13, 0.02], [-0.01, -0.41, -0.04],
-    [0.01, -0.41, -0.04], [0.0, 0.05, 0.0], [0.03, -0.06, 0.12], [-0.03, -0.06, 0.12],
-    [0.0, 0.21, -0.03], [0.08, 0.12, -0.02], [-0.08, 0.12, -0.02], [0.0, 0.09, 0.05],
-    [0.1, 0.05, -0.01], [-0.1, 0.05, -0.01], [0.26, -0.01, -0.02], [-0.26, -0.01, -0.02],
-    [0.25, 0.01, 0.0], [-0.25, 0.01, 0.0],
-])
+BODY_OFFSETS = np.array(
+    [
+        [0.0, -0.25, 0.02],
+        [0.07, -0.09, 0.0],
+        [-0.07, -0.09, 0.0],
+        [0.0, 0.11, -0.02],
+        [0.04, -0.38, 0.0],
+        [-0.04, -0.38, 0.0],
+        [0.0, 0.13, 0.02],
+        [-0.01, -0.41, -0.04],
+        [0.01, -0.41, -0.04],
+        [0.0, 0.05, 0.0],
+        [0.03, -0.06, 0.12],
+        [-0.03, -0.06, 0.12],
+        [0.0, 0.21, -0.03],
+        [0.08, 0.12, -0.02],
+        [-0.08, 0.12, -0.02],
+        [0.0, 0.09, 0.05],
+        [0.1, 0.05, -0.01],
+        [-0.1, 0.05, -0.01],
+        [0.26, -0.01, -0.02],
+        [-0.26, -0.01, -0.02],
+        [0.25, 0.01, 0.0],
+        [-0.25, 0.01, 0.0],
+    ]
+)
 
 
 def smpl_rest_joints(layout: str = "SMPL+H") -> np.ndarray:
@@ -308,8 +442,13 @@ def body_model_arrays(layout: str = "SMPL+H", *, n_shape: int = 16, per_joint: i
     reg = np.kron(np.eye(lay.n_joints), np.full((1, per_joint), 1.0 / per_joint))
     shapedirs = rng.normal(scale=0.01, size=(v.shape[0], 3, n_shape))
     kin = np.array([[2**32 - 1, *lay.parents[1:]], list(range(lay.n_joints))], dtype=np.int64)
-    return {"v_template": v, "shapedirs": shapedirs, "J_regressor": reg, "kintree_table": kin,
-            "f": np.zeros((1, 3), dtype=np.int64)}
+    return {
+        "v_template": v,
+        "shapedirs": shapedirs,
+        "J_regressor": reg,
+        "kintree_table": kin,
+        "f": np.zeros((1, 3), dtype=np.int64),
+    }
 
 
 def write_body_model(path, layout: str = "SMPL+H", **kw) -> dict:
@@ -336,14 +475,25 @@ def amass_arrays(layout: str = "SMPL+H", *, n_frames: int = 90, fps: float = 60.
     rot[:, 0] = (stand * turn).as_rotvec()
     trans = np.stack([1.2 * t, 0.05 * np.sin(3 * t), 1.18 + 0.02 * np.cos(4 * t)], axis=1)
     out = {
-        "poses": rot.reshape(n_frames, -1), "trans": trans, "betas": rng.normal(size=16),
+        "poses": rot.reshape(n_frames, -1),
+        "trans": trans,
+        "betas": rng.normal(size=16),
         "gender": np.array("female"),
     }
     if layout == "SMPL-X":
         poses = out["poses"]
-        out.update({"root_orient": poses[:, :3], "pose_body": poses[:, 3:66], "pose_jaw": poses[:, 66:69],
-                    "pose_eye": poses[:, 69:75], "pose_hand": poses[:, 75:], "mocap_frame_rate": np.array(fps),
-                    "surface_model_type": np.array("smplx"), "num_betas": np.array(16)})
+        out.update(
+            {
+                "root_orient": poses[:, :3],
+                "pose_body": poses[:, 3:66],
+                "pose_jaw": poses[:, 66:69],
+                "pose_eye": poses[:, 69:75],
+                "pose_hand": poses[:, 75:],
+                "mocap_frame_rate": np.array(fps),
+                "surface_model_type": np.array("smplx"),
+                "num_betas": np.array(16),
+            }
+        )
     else:
         out["mocap_framerate"] = np.array(fps)
     return out
@@ -379,6 +529,8 @@ def smpl_positions(arrays: dict, rest: np.ndarray, layout: str = "SMPL+H") -> np
             world_rot[j] = world_rot[p] * local
             pos[:, j] = pos[:, p] + world_rot[p].apply(rest[j] - rest[p])
     return pos
+
+
 #: The smallest ASF/AMC pair the readers' tests mutate and break (its line numbers are pinned
 #: by tests/properties/test_readers_hostile.py).
 TINY_ASF = """:version 1.10

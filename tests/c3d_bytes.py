@@ -104,8 +104,7 @@ def build_c3d(
     records += param("USED", 1, number("POINT:USED", n_points if used is None else used), processor)
     records += param("SCALE", 1, number("POINT:SCALE", float(stored_scale)), processor)
     records += param("RATE", 1, number("POINT:RATE", float(rate)), processor)
-    records += param("FRAMES", 1, number("POINT:FRAMES", n_frames if frames_param is None else frames_param),
-                     processor)
+    records += param("FRAMES", 1, number("POINT:FRAMES", n_frames if frames_param is None else frames_param), processor)
     if labels:
         records += param("LABELS", 1, list(labels), processor)
     if units is not None:

@@ -60,8 +60,9 @@ def blender_addon(tmp_path_factory):
     zip_path = build_blender_addon.build(tmp_path_factory.mktemp("dist") / "keyposes_reduce.zip")
     repo_dir = tmp_path_factory.mktemp("extensions")
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.ops.preferences.extension_repo_add(name="keyposes_test", type="LOCAL", custom_directory=str(repo_dir),
-                                           use_custom_directory=True)
+    bpy.ops.preferences.extension_repo_add(
+        name="keyposes_test", type="LOCAL", custom_directory=str(repo_dir), use_custom_directory=True
+    )
     repos = bpy.context.preferences.extensions.repos
     module = next(r.module for r in repos if r.name == "keyposes_test")
     bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo=module, enable_on_install=True)

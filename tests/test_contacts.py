@@ -109,7 +109,7 @@ def reference_labels(P, fps, *, height=5.0, speed=0.5, min_span=3, up=1):
     d = np.empty_like(flat)
     d[1:-1] = (flat[2:] - flat[:-2]) / 2
     d[0], d[-1] = flat[1] - flat[0], flat[-1] - flat[-2]
-    v = np.sqrt((d ** 2).sum(-1)) * fps / 100
+    v = np.sqrt((d**2).sum(-1)) * fps / 100
     strong, weak = low & (v < speed), low & (v <= 2 * speed)
     out = np.zeros_like(weak)
     for k in range(weak.shape[1]):
@@ -119,7 +119,7 @@ def reference_labels(P, fps, *, height=5.0, speed=0.5, min_span=3, up=1):
             idx = np.flatnonzero(run_id == r)
             s = idx[strong[idx, k]]
             if len(s) and idx[-1] - s[0] + 1 >= min_span:
-                out[s[0]:idx[-1] + 1, k] = True
+                out[s[0] : idx[-1] + 1, k] = True
     return out, (low & (v < speed))
 
 

@@ -85,8 +85,9 @@ def test_channel_selectors_do_not_see_injected_flips(sample_bvh):
         ea = channel_errors(a.channels, interpolate(a.channels, ka), a.rotation_columns)
         eb = channel_errors(b.channels, interpolate(b.channels, kb), b.rotation_columns)
         assert ea["mae"] == pytest.approx(eb["mae"], rel=1e-9) and ea["max_abs"] == pytest.approx(eb["max_abs"])
-        np.testing.assert_allclose(rebuilt_positions(b, kb, mode="linear"), rebuilt_positions(a, ka, mode="linear"),
-                                   atol=1e-6)
+        np.testing.assert_allclose(
+            rebuilt_positions(b, kb, mode="linear"), rebuilt_positions(a, ka, mode="linear"), atol=1e-6
+        )
     # without the filter the same flips do fool the channel-space selectors
     raw = unwrapped_channels(flipped.frames(1, flipped.n_frames), euler_filter_angles=False)
     assert not np.array_equal(greedy.greedy_keys(raw, n), keys_by("greedy", a, n))

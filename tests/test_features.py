@@ -17,8 +17,11 @@ POS = ("Xposition", "Yposition", "Zposition")
 def small_motion(values, *, reference_frame=None, cm_per_unit=1.0):
     sk = Skeleton(("root", "child"), np.array([-1, 0]), [[0, 0, 0], [0, 2, 0]], [POS + ROT, ROT])
     return Motion(
-        values=np.asarray(values, dtype=float), frame_time=0.01, skeleton=sk,
-        reference_frame=reference_frame, cm_per_unit=cm_per_unit,
+        values=np.asarray(values, dtype=float),
+        frame_time=0.01,
+        skeleton=sk,
+        reference_frame=reference_frame,
+        cm_per_unit=cm_per_unit,
     )
 
 

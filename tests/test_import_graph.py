@@ -92,8 +92,9 @@ def cycles(edges: dict[str, list[tuple[str, int]]]) -> list[list[str]]:
 
 def upward(edges: dict[str, list[tuple[str, int]]]) -> list[str]:
     """Imports from one's own ancestor package (its ``__init__``, the door): back up the tree."""
-    return sorted({f"{m}:{line} imports from {t}" for m, targets in edges.items() for t, line in targets
-                   if m.startswith(t + ".")})
+    return sorted(
+        {f"{m}:{line} imports from {t}" for m, targets in edges.items() for t, line in targets if m.startswith(t + ".")}
+    )
 
 
 def test_no_circle_in_the_import_graph():

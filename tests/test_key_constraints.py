@@ -19,8 +19,16 @@ def _clip(start=5):
     P, truth, apex, hold = planted_walk()
     n = P.shape[0]
     sk = planted_skeleton()
-    clip = Clip(channels=P.reshape(n, -1), rotation_columns=np.zeros(P[0].size, bool), positions=P,
-                quaternions=None, joint_names=sk.names, fps=60.0, start=start, skeleton=sk)
+    clip = Clip(
+        channels=P.reshape(n, -1),
+        rotation_columns=np.zeros(P[0].size, bool),
+        positions=P,
+        quaternions=None,
+        joint_names=sk.names,
+        fps=60.0,
+        start=start,
+        skeleton=sk,
+    )
     return clip, truth, apex, hold
 
 
@@ -69,9 +77,16 @@ def test_min_spacing_refuses_close_forced_keys():
         resolve(KeyConstraints(force_keys=(10, 12, 40), min_spacing=5), clip)
 
 
-@pytest.mark.parametrize("kw, flag", [({"min_spacing": 0}, "--min-spacing"), ({"foot_drift": -1.0}, "--foot-drift"),
-                                       ({"contact_speed": 0}, "--contact-speed"), ({"force_keys": (-3,)}, "file frame"),
-                                       ({"hold_frames": 1}, "--hold-frames")])
+@pytest.mark.parametrize(
+    "kw, flag",
+    [
+        ({"min_spacing": 0}, "--min-spacing"),
+        ({"foot_drift": -1.0}, "--foot-drift"),
+        ({"contact_speed": 0}, "--contact-speed"),
+        ({"force_keys": (-3,)}, "file frame"),
+        ({"hold_frames": 1}, "--hold-frames"),
+    ],
+)
 def test_bad_values_name_the_option(kw, flag):
     with pytest.raises(SettingsError, match=flag):
         KeyConstraints(**kw)

@@ -99,9 +99,7 @@ def test_random_tree_matches_scipy_composition():
     parents = np.array([-1, 0, 1, 1, 0, 4, 5])
     n = len(parents)
     orders = ["ZYX", "ZXY", "XYZ", "YZX", "ZX", "Y", "XZY"]
-    channels = [POS + tuple(f"{c}rotation" for c in orders[0])] + [
-        tuple(f"{c}rotation" for c in o) for o in orders[1:]
-    ]
+    channels = [POS + tuple(f"{c}rotation" for c in orders[0])] + [tuple(f"{c}rotation" for c in o) for o in orders[1:]]
     offsets = rng.normal(size=(n, 3))
     sk = Skeleton(tuple(f"j{i}" for i in range(n)), parents, offsets, channels)
     values = rng.uniform(-180, 180, (20, sk.n_channels))
@@ -181,9 +179,7 @@ def test_bone_lengths_stay_constant_on_real_clips(shared_data, name):
     assert bones.sum() >= sk.n_joints - 2
     scale = np.abs(p).max()
     assert np.ptp(lengths[:, bones], axis=0).max() < 1e-10 * scale
-    np.testing.assert_allclose(
-        lengths[0, bones], np.linalg.norm(sk.offsets[bones], axis=1), rtol=1e-4, atol=1e-3
-    )
+    np.testing.assert_allclose(lengths[0, bones], np.linalg.norm(sk.offsets[bones], axis=1), rtol=1e-4, atol=1e-3)
 
 
 def test_brekel_position_channels_are_per_frame_bone_vectors(shared_data):

@@ -27,8 +27,9 @@ def _tool():
 
 
 def test_the_docs_page_is_the_tables():
-    assert (REPO / "docs" / "options.md").read_text() == _tool().page(), \
+    assert (REPO / "docs" / "options.md").read_text() == _tool().page(), (
         "docs/options.md differs from the tables: run python tools/options_doc.py"
+    )
 
 
 def test_the_docs_check_sees_a_changed_table(monkeypatch):
@@ -50,14 +51,23 @@ def test_the_docs_check_sees_a_changed_table(monkeypatch):
         (Option("k", "int", low=1), 2.5, "k must be a whole number, got 2.5"),
         (Option("k", "int", low=1), "x", "k must be a number, got 'x'"),
         (Option("k", "int", low=1, what="a gloss"), 0, "k (a gloss) must be at least 1, got 0"),
-        (Option("s", "int", low=1, strict=True, rule="a whole number of at least 1"), True,
-         "s must be a whole number of at least 1, got True"),
-        (Option("r", "float", low=0, closed="neither", choices=("auto",), rule="a positive number or 'auto'"),
-         "fast", "r must be a positive number or 'auto', got 'fast'"),
+        (
+            Option("s", "int", low=1, strict=True, rule="a whole number of at least 1"),
+            True,
+            "s must be a whole number of at least 1, got True",
+        ),
+        (
+            Option("r", "float", low=0, closed="neither", choices=("auto",), rule="a positive number or 'auto'"),
+            "fast",
+            "r must be a positive number or 'auto', got 'fast'",
+        ),
         (Option("j", "int", none=True, refuse=(0,), rule="not be 0: say how many"), 0, "j must not be 0: say how many"),
         (Option("c", "choice", choices=("a", "b")), "z", "unknown c 'z'; choose one of a, b"),
-        (Option("l", "list", choices=("a", "b"), what="thing(s)"), ("a", "z"),
-         "unknown thing(s) 'z'; choose from a, b"),
+        (
+            Option("l", "list", choices=("a", "b"), what="thing(s)"),
+            ("a", "z"),
+            "unknown thing(s) 'z'; choose from a, b",
+        ),
         (Option("l", "list", choices=("a", "b")), (), "l needs at least one of: a, b"),
         (Option("b", "bool"), 1, "b must be true or false, got 1"),
     ],
@@ -69,10 +79,15 @@ def test_a_value_outside_its_row_is_refused_in_words(option, value, words):
 
 
 def test_values_inside_their_rows_pass():
-    for option, value in [(Option("p", "float", low=0, closed="neither"), 1e-9), (Option("k", "int", low=1), 3.0),
-                          (Option("j", "int", none=True, refuse=(0,)), None), (Option("j", "int", refuse=(0,)), -1),
-                          (Option("r", "float", low=0, choices=("auto",)), "auto"),
-                          (Option("l", "list", choices=("a", "b")), "a"), (Option("x"), object())]:
+    for option, value in [
+        (Option("p", "float", low=0, closed="neither"), 1e-9),
+        (Option("k", "int", low=1), 3.0),
+        (Option("j", "int", none=True, refuse=(0,)), None),
+        (Option("j", "int", refuse=(0,)), -1),
+        (Option("r", "float", low=0, choices=("auto",)), "auto"),
+        (Option("l", "list", choices=("a", "b")), "a"),
+        (Option("x"), object()),
+    ]:
         check_value(option, value)
     with pytest.raises(SettingsError, match="takes no option q; known: p"):
         check(table([Option("p")]), {"q": 1}, owner="method 'toy'")
@@ -84,10 +99,23 @@ def test_values_inside_their_rows_pass():
 
 def test_the_tsne_defaults_are_the_papers_schedule_unchanged():
     assert TSNE_DEFAULTS == {
-        "perplexity": 30.0, "initial_dims": 30, "early_exaggeration": 4.0, "early_exaggeration_iter": 100,
-        "initial_momentum": 0.5, "final_momentum": 0.8, "momentum_switch_iter": 250, "max_iter": 1000,
-        "learning_rate": 2000.0, "min_gain": 0.01, "theta": 0.5, "neighbors": "exact", "n_jobs": None,
-        "standardize": False, "progress_every": 50, "stride": 1, "max_frames": None,
+        "perplexity": 30.0,
+        "initial_dims": 30,
+        "early_exaggeration": 4.0,
+        "early_exaggeration_iter": 100,
+        "initial_momentum": 0.5,
+        "final_momentum": 0.8,
+        "momentum_switch_iter": 250,
+        "max_iter": 1000,
+        "learning_rate": 2000.0,
+        "min_gain": 0.01,
+        "theta": 0.5,
+        "neighbors": "exact",
+        "n_jobs": None,
+        "standardize": False,
+        "progress_every": 50,
+        "stride": 1,
+        "max_frames": None,
     }
 
 

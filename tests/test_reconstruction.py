@@ -20,7 +20,9 @@ POS = ("Xposition", "Yposition", "Zposition")
 def motion(values, *, cm_per_unit=1.0):
     # the child has two rotation channels and a channel-less tip, so its rotation shows in FK
     sk = Skeleton(
-        ("root", "child", "tip"), np.array([-1, 0, 1]), [[0, 0, 0], [0, 2, 0], [1, 0, 1]],
+        ("root", "child", "tip"),
+        np.array([-1, 0, 1]),
+        [[0, 0, 0], [0, 2, 0], [1, 0, 1]],
         [POS + ROT, ("Zrotation", "Xrotation"), ()],
     )
     return Motion(values=np.asarray(values, dtype=float), frame_time=0.01, skeleton=sk, cm_per_unit=cm_per_unit)

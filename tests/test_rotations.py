@@ -106,9 +106,7 @@ def test_quat_mul_composes_like_matrices_and_conj_inverts():
     a = Rotation.random(100, random_state=7)
     b = Rotation.random(100, random_state=8)
     qa, qb = a.as_quat(scalar_first=True), b.as_quat(scalar_first=True)
-    np.testing.assert_allclose(
-        rot.quat_to_matrix(rot.quat_mul(qa, qb)), a.as_matrix() @ b.as_matrix(), atol=1e-12
-    )
+    np.testing.assert_allclose(rot.quat_to_matrix(rot.quat_mul(qa, qb)), a.as_matrix() @ b.as_matrix(), atol=1e-12)
     np.testing.assert_allclose(rot.quat_mul(qa, rot.quat_conj(qa)), rot.identity(100), atol=1e-12)
 
 

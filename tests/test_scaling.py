@@ -149,8 +149,9 @@ def test_blocked_error_measures_do_not_depend_on_the_block_size(clip, block, mon
     e = metrics.channel_errors(X, X_r, rot)
     assert e["mae"] == float(a_old.mean()) and e["rmse"] == float(np.sqrt(np.mean(a_old * a_old)))
     assert e["max_abs"] == float(a_old.max())
-    np.testing.assert_array_equal(metrics.position_distances(clip.positions, P_r),
-                                  np.linalg.norm(P_r - clip.positions, axis=-1))
+    np.testing.assert_array_equal(
+        metrics.position_distances(clip.positions, P_r), np.linalg.norm(P_r - clip.positions, axis=-1)
+    )
 
 
 def trefoil(n_frames=120, n_features=6, seed=0):
@@ -208,8 +209,17 @@ def test_progress_estimates_from_the_measured_rate_and_is_silent_off_a_terminal(
 
 
 def test_cli_progress_only_when_asked_off_a_terminal(sample_bvh, tmp_path):
-    base = [sys.executable, "-m", "keyposes", "extract", str(sample_bvh), "--max-iter", "60",
-            "--early-exaggeration-iter", "20"]
+    base = [
+        sys.executable,
+        "-m",
+        "keyposes",
+        "extract",
+        str(sample_bvh),
+        "--max-iter",
+        "60",
+        "--early-exaggeration-iter",
+        "20",
+    ]
     silent = subprocess.run(base, capture_output=True, text=True, check=True)
     assert "t-SNE" not in silent.stderr
     shown = subprocess.run(base + ["--progress"], capture_output=True, text=True, check=True)

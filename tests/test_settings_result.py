@@ -13,8 +13,14 @@ from keyposes.result import BATCH_COLUMNS, COMPARE_COLUMNS, TABLE_COLUMNS
 
 
 def test_settings_are_frozen_picklable_and_read_back(tmp_path):
-    s = Settings(method="curves", embedding="pca", features="positions", budget=Budget(key_rate=0.04),
-                 selector_options={"kinds": ["extrema"], "min_gap": 0.2}, embedding_options={"standardize": True})
+    s = Settings(
+        method="curves",
+        embedding="pca",
+        features="positions",
+        budget=Budget(key_rate=0.04),
+        selector_options={"kinds": ["extrema"], "min_gap": 0.2},
+        embedding_options={"standardize": True},
+    )
     assert pickle.loads(pickle.dumps(s)) == s
     assert Settings.from_dict(json.loads(json.dumps(s.to_dict()))) == s
     assert s.selector_options["kinds"] == ("extrema",)
@@ -32,22 +38,34 @@ def test_settings_are_frozen_picklable_and_read_back(tmp_path):
         Settings.from_toml(toml)
 
 
-@pytest.mark.parametrize("bad, match", [
-    ({"rebuild": "cubic"}, "rebuild"),
-    ({"method": "uniform", "features": "positions"}, "does not use"),
-    ({"method": "uniform", "selector_options": {"min_gap": 0.1}}, "belongs to curves"),
-    ({"embedding_options": {"perplexity": -1}}, "perplexity"),
-    ({"embedding": "pca", "embedding_options": {"perplexity": 5}}, "unknown option"),
-    ({"random_state": 1.5}, "random_state"),
-    ({"selector_options": {"min_gap": -1}}, "min_gap"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ({"rebuild": "cubic"}, "rebuild"),
+        ({"method": "uniform", "features": "positions"}, "does not use"),
+        ({"method": "uniform", "selector_options": {"min_gap": 0.1}}, "belongs to curves"),
+        ({"embedding_options": {"perplexity": -1}}, "perplexity"),
+        ({"embedding": "pca", "embedding_options": {"perplexity": 5}}, "unknown option"),
+        ({"random_state": 1.5}, "random_state"),
+        ({"selector_options": {"min_gap": -1}}, "min_gap"),
+    ],
+)
 def test_settings_refuse_what_cannot_work(bad, match):
     with pytest.raises(SettingsError, match=match):
         Settings(**bad)
 
 
-@pytest.mark.parametrize("bad", [dict(n_keys=2, max_error=1.0), dict(key_rate=0.0), dict(max_error=-1.0),
-                                 dict(max_error=float("nan")), dict(n_keys=2.5), dict(measure="rmse")])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(n_keys=2, max_error=1.0),
+        dict(key_rate=0.0),
+        dict(max_error=-1.0),
+        dict(max_error=float("nan")),
+        dict(n_keys=2.5),
+        dict(measure="rmse"),
+    ],
+)
 def test_budget_refuses_what_cannot_work(bad):
     with pytest.raises(SettingsError):
         Budget(**bad)
@@ -61,5 +79,9 @@ def test_result_round_trips_and_has_one_row(sample_motion):
     assert set(TABLE_COLUMNS) | set(COMPARE_COLUMNS) | set(BATCH_COLUMNS) <= set(row)
     assert row["method"] == "curves:pca" and row["keys"][0] == r.frames_used[0]
     assert r.errors.position_max_frame >= r.frames_used[0], "worst frame in file numbering"
-    assert r.to_json()["params"]["budget"] == {"n_keys": r.n_keys, "key_rate": 0.05, "max_error": None,
-                                               "error_measure": "position_max_cm"}
+    assert r.to_json()["params"]["budget"] == {
+        "n_keys": r.n_keys,
+        "key_rate": 0.05,
+        "max_error": None,
+        "error_measure": "position_max_cm",
+    }

@@ -11,10 +11,22 @@ from keyposes.motion import Skeleton
 from keyposes.reference import OUTLIER_RATIO, detect_reference_frame
 from keyposes.units import UNITS, detect_length_unit, rest_extent
 
-EXPECTED_UNIT = {"cmu": "cmu", "cmu_3dsmax_friendly": "cmu", "cmu_daz_friendly": "cm",
-                 "bandai_namco": "cm", "brekel": "cm", "pymo": "in"}
-EXPECTED_REFERENCE = {"cmu": 0, "cmu_daz_friendly": 0, "cmu_3dsmax_friendly": None,
-                      "bandai_namco": None, "brekel": None, "pymo": None}
+EXPECTED_UNIT = {
+    "cmu": "cmu",
+    "cmu_3dsmax_friendly": "cmu",
+    "cmu_daz_friendly": "cm",
+    "bandai_namco": "cm",
+    "brekel": "cm",
+    "pymo": "in",
+}
+EXPECTED_REFERENCE = {
+    "cmu": 0,
+    "cmu_daz_friendly": 0,
+    "cmu_3dsmax_friendly": None,
+    "bandai_namco": None,
+    "brekel": None,
+    "pymo": None,
+}
 
 
 @pytest.mark.parametrize("path", shared_bvh_files(), ids=lambda p: p.name)
@@ -33,9 +45,12 @@ def test_cmu_unit_value():
 
 
 def chain(height, n=5):
-    return Skeleton(names=tuple(f"j{i}" for i in range(n)), parents=np.arange(n) - 1,
-                    offsets=np.array([[0, 0, 0]] + [[0, height / (n - 1), 0]] * (n - 1)),
-                    channels=(("Xrotation",),) * n)
+    return Skeleton(
+        names=tuple(f"j{i}" for i in range(n)),
+        parents=np.arange(n) - 1,
+        offsets=np.array([[0, 0, 0]] + [[0, height / (n - 1), 0]] * (n - 1)),
+        channels=(("Xrotation",),) * n,
+    )
 
 
 @pytest.mark.parametrize("height_cm", [150, 170, 200])
@@ -50,9 +65,15 @@ def test_degenerate_skeleton_is_unknown():
 
 def tpose_clip(first_pose, n=200, seed=0):
     rng = np.random.default_rng(seed)
-    sk = Skeleton(names=("root", "a"), parents=[-1, 0], offsets=np.zeros((2, 3)),
-                  channels=(("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation"),
-                            ("Zrotation", "Yrotation", "Xrotation")))
+    sk = Skeleton(
+        names=("root", "a"),
+        parents=[-1, 0],
+        offsets=np.zeros((2, 3)),
+        channels=(
+            ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation"),
+            ("Zrotation", "Yrotation", "Xrotation"),
+        ),
+    )
     walk = np.cumsum(rng.normal(0, 0.3, size=(n, 9)), axis=0) + 30.0
     walk[0] = first_pose
     return walk, sk

@@ -70,11 +70,18 @@ def export_bvh_as_fbx(bvh, out, *, scale: float, axis_up: str = "Y"):
     import bpy
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.ops.import_anim.bvh(filepath=str(bvh), global_scale=scale, update_scene_fps=True,
-                            update_scene_duration=True, rotate_mode="NATIVE")
+    bpy.ops.import_anim.bvh(
+        filepath=str(bvh), global_scale=scale, update_scene_fps=True, update_scene_duration=True, rotate_mode="NATIVE"
+    )
     forward = "-Z" if axis_up == "Y" else "Y"
-    result = bpy.ops.export_scene.fbx(filepath=str(out), object_types={"ARMATURE"}, bake_anim=True,
-                                      bake_anim_simplify_factor=0.0, axis_up=axis_up, axis_forward=forward)
+    result = bpy.ops.export_scene.fbx(
+        filepath=str(out),
+        object_types={"ARMATURE"},
+        bake_anim=True,
+        bake_anim_simplify_factor=0.0,
+        axis_up=axis_up,
+        axis_forward=forward,
+    )
     if "FINISHED" not in result:
         raise RuntimeError(f"Blender did not export {out}: {result}")
     return out
@@ -111,4 +118,3 @@ def world_positions_yup_cm(scene, names, times) -> np.ndarray:
             h = arm.matrix_world @ b.head
             out[i, k] = (h[0] * 100.0, h[2] * 100.0, -h[1] * 100.0)
     return out
-

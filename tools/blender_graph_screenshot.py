@@ -29,13 +29,13 @@ def _fps(path):
         data = fh.read()
     if data[:4] == b"glTF":  # GLB: 12-byte header, then the JSON chunk
         length = struct.unpack("<I", data[12:16])[0]
-        doc = json.loads(data[20:20 + length])
+        doc = json.loads(data[20 : 20 + length])
     else:
         doc = json.loads(data)
     return doc["scenes"][0]["extras"]["keyposes"]["fps"]
 
 
-argv = sys.argv[sys.argv.index("--") + 1:]
+argv = sys.argv[sys.argv.index("--") + 1 :]
 glb, out = argv[0], argv[1]
 for o in list(bpy.data.objects):
     bpy.data.objects.remove(o)
@@ -67,15 +67,18 @@ for a in screen.areas:
         a.ui_type = "DOPESHEET"
 sc.frame_current = 150
 
+
 def later():
     with bpy.context.temp_override(window=win, area=big, region=[r for r in big.regions if r.type == "WINDOW"][0]):
         bpy.ops.graph.view_all()
     return None
 
+
 def shoot():
     with bpy.context.temp_override(window=win):
         bpy.ops.screen.screenshot(filepath=out)
     bpy.ops.wm.quit_blender()
+
 
 bpy.app.timers.register(later, first_interval=1.0)
 bpy.app.timers.register(shoot, first_interval=3.0)

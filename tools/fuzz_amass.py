@@ -41,11 +41,21 @@ def _npz(arrays: dict) -> bytes:
 
 def _motion(n_joints: int, rng: np.random.Generator, smplx: bool) -> dict:
     poses = 0.4 * np.sin(np.linspace(0, 3, N_FRAMES)[:, None] + rng.uniform(0, 6, size=3 * n_joints))
-    arrays = {"poses": poses, "trans": rng.normal(size=(N_FRAMES, 3)), "betas": rng.normal(size=16),
-              "gender": np.array("male")}
+    arrays = {
+        "poses": poses,
+        "trans": rng.normal(size=(N_FRAMES, 3)),
+        "betas": rng.normal(size=16),
+        "gender": np.array("male"),
+    }
     if smplx:
-        arrays.update(root_orient=poses[:, :3], pose_body=poses[:, 3:66], pose_jaw=poses[:, 66:69],
-                      pose_eye=poses[:, 69:75], pose_hand=poses[:, 75:], mocap_frame_rate=np.array(30.0))
+        arrays.update(
+            root_orient=poses[:, :3],
+            pose_body=poses[:, 3:66],
+            pose_jaw=poses[:, 66:69],
+            pose_eye=poses[:, 69:75],
+            pose_hand=poses[:, 75:],
+            mocap_frame_rate=np.array(30.0),
+        )
     else:
         arrays["mocap_framerate"] = np.array(120.0)
     return arrays
@@ -54,12 +64,16 @@ def _motion(n_joints: int, rng: np.random.Generator, smplx: bool) -> dict:
 def seeds() -> list[dict[str, bytes]]:
     """The seed cases: dicts of suffix -> bytes."""
     rng = np.random.default_rng(2026)
-    out = [{".npz": _npz(_motion(52, rng, False))}, {".npz": _npz(_motion(55, rng, True))},
-           {".npz": _npz(_motion(24, rng, False))}]
+    out = [
+        {".npz": _npz(_motion(52, rng, False))},
+        {".npz": _npz(_motion(55, rng, True))},
+        {".npz": _npz(_motion(24, rng, False))},
+    ]
     parents = _BODY + _hand(20, 22) + _hand(21, 37)
     n = len(parents)
     model = {
-        "v_template": rng.normal(size=(2 * n, 3)), "shapedirs": rng.normal(scale=0.01, size=(2 * n, 3, 10)),
+        "v_template": rng.normal(size=(2 * n, 3)),
+        "shapedirs": rng.normal(scale=0.01, size=(2 * n, 3, 10)),
         "J_regressor": np.kron(np.eye(n), [[0.5, 0.5]]),
         "kintree_table": np.array([[2**32 - 1, *parents[1:]], list(range(n))], dtype=np.int64),
     }

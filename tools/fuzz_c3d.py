@@ -46,9 +46,16 @@ OUTCOMES = ("read", "format_error", "other", "signal", "timeout", "memory")
 _BYTES = (0x00, 0x01, 0x02, 0x7F, 0x80, 0xFE, 0xFF)
 _WORDS = (0, 1, 2, 0x7FFF, 0x8000, 0xFFFF, 0x0200, 0x00FF)
 _REALS = (
-    struct.pack("<f", float("nan")), struct.pack("<f", float("inf")), struct.pack("<f", float("-inf")),
-    struct.pack("<f", 3.0e38), struct.pack("<f", -3.0e38), struct.pack("<f", 1e-38), struct.pack("<f", 0.0),
-    struct.pack("<f", -0.0), struct.pack(">f", float("nan")), struct.pack(">f", float("inf")),
+    struct.pack("<f", float("nan")),
+    struct.pack("<f", float("inf")),
+    struct.pack("<f", float("-inf")),
+    struct.pack("<f", 3.0e38),
+    struct.pack("<f", -3.0e38),
+    struct.pack("<f", 1e-38),
+    struct.pack("<f", 0.0),
+    struct.pack("<f", -0.0),
+    struct.pack(">f", float("nan")),
+    struct.pack(">f", float("inf")),
     b"\x00\x80\x00\x00",  # VAX reserved operand (sign set, exponent 0)
     b"\xff\x7f\xff\xff",  # the largest VAX real
 )
@@ -162,9 +169,19 @@ class Worker:
     def __init__(self, memory_mb: int, reader: str = "keyposes", tmpdir: str | None = None):
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
         self.proc = subprocess.Popen(
-            [sys.executable, str(Path(__file__).resolve()), "--worker",
-             "--memory-mb", str(memory_mb), "--reader", reader] + (["--tmpdir", tmpdir] if tmpdir else []),
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env,
+            [
+                sys.executable,
+                str(Path(__file__).resolve()),
+                "--worker",
+                "--memory-mb",
+                str(memory_mb),
+                "--reader",
+                reader,
+            ]
+            + (["--tmpdir", tmpdir] if tmpdir else []),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            env=env,
         )
 
     def send(self, case: bytes) -> None:
@@ -177,9 +194,18 @@ class Worker:
         self.proc.wait()
 
 
-def run(seeds: list[bytes], cases: int, seed: int, workers: int = 2, timeout: float = 10.0,
-        memory_mb: int = 1024, keep: Path | None = None, reader: str = "keyposes") -> dict:
+def run(
+    seeds: list[bytes],
+    cases: int,
+    seed: int,
+    workers: int = 2,
+    timeout: float = 10.0,
+    memory_mb: int = 1024,
+    keep: Path | None = None,
+    reader: str = "keyposes",
+) -> dict:
     """Run ``cases`` mutations of ``seeds``; returns counts per outcome and the failures."""
+
     def case(i: int) -> bytes:  # made when sent, from (seed, i) alone: any case can be remade
         rng = random.Random(seed * 1_000_003 + i)
         return mutate(rng.choice(seeds), rng)
@@ -249,8 +275,12 @@ def run(seeds: list[bytes], cases: int, seed: int, workers: int = 2, timeout: fl
                 w.kill()
         shutil.rmtree(tmp, ignore_errors=True)
     return {
-        "cases": cases, "seed": seed, "seeds": len(seeds), "seconds": round(time.monotonic() - started, 1),
-        "counts": {k: counts.get(k, 0) for k in OUTCOMES}, "failures": failures[:50],
+        "cases": cases,
+        "seed": seed,
+        "seeds": len(seeds),
+        "seconds": round(time.monotonic() - started, 1),
+        "counts": {k: counts.get(k, 0) for k in OUTCOMES},
+        "failures": failures[:50],
     }
 
 
@@ -274,8 +304,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-seed-bytes", type=int, default=4 << 20, help="skip larger seed files")
     ap.add_argument("--keep", type=Path, help="save the bytes of every case that is neither read nor refused")
     ap.add_argument("--json", type=Path, help="write the counts here")
-    ap.add_argument("--reader", choices=("keyposes", "ezc3d"), default="keyposes",
-                    help="ezc3d: run the same cases through ezc3d, for comparison")
+    ap.add_argument(
+        "--reader",
+        choices=("keyposes", "ezc3d"),
+        default="keyposes",
+        help="ezc3d: run the same cases through ezc3d, for comparison",
+    )
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--tmpdir", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -286,8 +320,16 @@ def main(argv: list[str] | None = None) -> int:
     if not files:
         print("no seed files", file=sys.stderr)
         return 2
-    result = run([f.read_bytes() for f in files], args.cases, args.seed, args.workers, args.timeout,
-                 args.memory_mb, args.keep, args.reader)
+    result = run(
+        [f.read_bytes() for f in files],
+        args.cases,
+        args.seed,
+        args.workers,
+        args.timeout,
+        args.memory_mb,
+        args.keep,
+        args.reader,
+    )
     text = json.dumps(result, indent=1)
     if args.json:
         args.json.write_text(text + "\n")

@@ -139,11 +139,64 @@ b -5
 
 # Tokens that broke or could break a lenient number parser.
 HOSTILE = [
-    "1e309", "-1e309", "nan", "NaN", "inf", "-inf", "infinity", "1e-400", "9_37216", "1_0", "٣", "٤٠", "１２",
-    "²", "0x1A", "1,5", "--1", "+", ".", "e5", "1e", "", " ", "\t", "9" * 5000, "-" + "9" * 400, "0", "-0",
-    "00000000000000000000001", "1" * 19, "4294967297", "-1", "65535", "1e308", "-1e308", "\u00a0", "\x0b",
-    "{", "}", "JOINT", "ROOT", "End", "Site", "OFFSET", "CHANNELS", "MOTION", "Frames:", "begin", "end", ":root",
-    ":bonedata", ":hierarchy", "root", "#", "\x00", "\xff", "é", "\ufeff",
+    "1e309",
+    "-1e309",
+    "nan",
+    "NaN",
+    "inf",
+    "-inf",
+    "infinity",
+    "1e-400",
+    "9_37216",
+    "1_0",
+    "٣",
+    "٤٠",
+    "１２",
+    "²",
+    "0x1A",
+    "1,5",
+    "--1",
+    "+",
+    ".",
+    "e5",
+    "1e",
+    "",
+    " ",
+    "\t",
+    "9" * 5000,
+    "-" + "9" * 400,
+    "0",
+    "-0",
+    "00000000000000000000001",
+    "1" * 19,
+    "4294967297",
+    "-1",
+    "65535",
+    "1e308",
+    "-1e308",
+    "\u00a0",
+    "\x0b",
+    "{",
+    "}",
+    "JOINT",
+    "ROOT",
+    "End",
+    "Site",
+    "OFFSET",
+    "CHANNELS",
+    "MOTION",
+    "Frames:",
+    "begin",
+    "end",
+    ":root",
+    ":bonedata",
+    ":hierarchy",
+    "root",
+    "#",
+    "\x00",
+    "\xff",
+    "é",
+    "\ufeff",
 ]
 BENIGN = [
     lambda r: str(r.randint(-5, 5)),
@@ -221,7 +274,7 @@ def _mutate_text(data: bytes, rng: random.Random) -> bytes:
         if tokens:
             m = rng.choice(tokens)
             new = rng.choice(HOSTILE) if rng.random() < 0.6 else rng.choice(BENIGN)(rng)
-            return data[: m.start()] + new.encode("utf-8", "surrogatepass") + data[m.end():]
+            return data[: m.start()] + new.encode("utf-8", "surrogatepass") + data[m.end() :]
     if choice == 3:  # duplicate a line many times
         lines = data.split(b"\n")
         k = rng.randrange(len(lines))
@@ -258,23 +311,24 @@ def _mutate_bytes(data: bytes, rng: random.Random) -> bytes:
             buf[rng.randrange(n)] = rng.randrange(256)
     elif choice == 1:  # 16-bit patch with an extreme value: counts, pointers, dimensions
         at = rng.randrange(max(1, n - 1))
-        buf[at:at + 2] = rng.choice([0, 1, 0x7FFF, 0x8000, 0xFFFF, rng.randrange(65536)]).to_bytes(2, "little")
+        buf[at : at + 2] = rng.choice([0, 1, 0x7FFF, 0x8000, 0xFFFF, rng.randrange(65536)]).to_bytes(2, "little")
     elif choice == 2:  # insert random bytes
         at = rng.randrange(n + 1)
         buf[at:at] = bytes(rng.randrange(256) for _ in range(rng.randint(1, 16)))
     elif choice == 3:  # delete a range
         at = rng.randrange(n)
-        del buf[at:at + rng.randint(1, 64)]
+        del buf[at : at + rng.randint(1, 64)]
     elif choice == 4:  # truncate
-        del buf[rng.randrange(n):]
+        del buf[rng.randrange(n) :]
     else:  # duplicate a range
         at = rng.randrange(n)
-        buf[at:at] = buf[at:at + rng.randint(1, 256)]
+        buf[at:at] = buf[at : at + rng.randint(1, 256)]
     return bytes(buf)
 
 
-def make_case(fmt: str, index: int, seed: int, pool: list[dict[str, bytes]],
-              generator: str = "mutation") -> dict[str, bytes]:
+def make_case(
+    fmt: str, index: int, seed: int, pool: list[dict[str, bytes]], generator: str = "mutation"
+) -> dict[str, bytes]:
     """Case ``index`` of ``fmt``, deterministic in (seed, fmt, generator, index).
 
     ``"mutation"``: a seed with 1 to 4 mutations; ``"structure"``: a file generated from the
@@ -341,15 +395,24 @@ def read_case(job: dict) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the readers' own warnings (truncated, extra lines)
             warnings.simplefilter("error", RuntimeWarning)  # numpy overflow and invalid values
-            motion = read(job["path"], amc=job["amc"]) if "amc" in job else read(
-                job["path"], body_model=job.get("body_model"))
+            motion = (
+                read(job["path"], amc=job["amc"])
+                if "amc" in job
+                else read(job["path"], body_model=job.get("body_model"))
+            )
             problem = _check(motion)
-        return {"outcome": "clean"} if problem is None else {"outcome": "other", "type": "invalid Motion",
-                                                              "message": problem}
+        return (
+            {"outcome": "clean"}
+            if problem is None
+            else {"outcome": "other", "type": "invalid Motion", "message": problem}
+        )
     except FormatError as exc:
         one_line = "\n" not in str(exc) and "\r" not in str(exc)
-        result = {"outcome": "format_error"} if one_line else {
-            "outcome": "other", "type": "multi-line FormatError", "message": str(exc)[:300]}
+        result = (
+            {"outcome": "format_error"}
+            if one_line
+            else {"outcome": "other", "type": "multi-line FormatError", "message": str(exc)[:300]}
+        )
         if "compiled FBX reader" in str(exc):  # a crash of ufbx, caught in its child process
             result["engine_crash"] = True
         return result
@@ -384,8 +447,11 @@ def recheck(fmt: str, generator: str, indices, seed: int) -> list[dict]:
             for suffix, data in make_case(fmt, index, seed, pool, generator).items():
                 paths[suffix] = str(Path(tmp) / f"case{suffix}")
                 Path(paths[suffix]).write_bytes(data)
-            job = ({"path": paths[".asf"], "amc": paths[".amc"]} if ".asf" in paths
-                   else {"path": next(iter(paths.values()))})
+            job = (
+                {"path": paths[".asf"], "amc": paths[".amc"]}
+                if ".asf" in paths
+                else {"path": next(iter(paths.values()))}
+            )
             t0 = time.process_time()
             result = read_case(job)
             out.append({"case": index, **result, "cpu_s": round(time.process_time() - t0, 4)})
@@ -407,12 +473,22 @@ class _Worker:
             resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
             resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
 
-        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
-                   PYTHONPATH=os.pathsep.join(filter(None, [str(REPO / "src"), os.environ.get("PYTHONPATH")])))
+        env = dict(
+            os.environ,
+            OPENBLAS_NUM_THREADS="1",
+            OMP_NUM_THREADS="1",
+            MKL_NUM_THREADS="1",
+            PYTHONPATH=os.pathsep.join(filter(None, [str(REPO / "src"), os.environ.get("PYTHONPATH")])),
+        )
         self.proc = subprocess.Popen(
             [sys.executable, str(Path(__file__).resolve()), "--worker"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-            preexec_fn=limits, env=env, text=True, bufsize=1,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            preexec_fn=limits,
+            env=env,
+            text=True,
+            bufsize=1,
         )
         self.case: tuple[str, int] | None = None
         self.started = 0.0
@@ -435,7 +511,6 @@ class _Worker:
             self.proc.stdin.flush()
         except BrokenPipeError:
             pass  # the worker is already dead: its stdout's EOF charges this case
-
 
     def cpu(self) -> float | None:
         """CPU seconds the worker has used (Linux ``/proc``), or None where that cannot be read."""
@@ -463,8 +538,17 @@ class _Worker:
         return self.proc.wait()
 
 
-def run(formats, cases: int, seed: int, jobs: int, timeout: float, memory_mb: int, progress: bool = False,
-        generators=("mutation",), checkpoint=None) -> dict:
+def run(
+    formats,
+    cases: int,
+    seed: int,
+    jobs: int,
+    timeout: float,
+    memory_mb: int,
+    progress: bool = False,
+    generators=("mutation",),
+    checkpoint=None,
+) -> dict:
     """Fuzz each format with ``cases`` cases of each generator; return {name: summary}.
 
     The name is the format for the mutation cases (``"bvh"``) and ``"<format>:structure"``
@@ -593,7 +677,9 @@ class _Campaign:
     def _summary(self, cases: int, t0: float) -> dict:
         c = self.counts
         return {
-            "cases": cases, "seeds": len(self.pool), "seconds": round(time.monotonic() - t0, 1),
+            "cases": cases,
+            "seeds": len(self.pool),
+            "seconds": round(time.monotonic() - t0, 1),
             **{k: c.get(k, 0) for k in ("clean", "format_error", "other", "signal", "timeout", "memory")},
             "engine_crash": c.get("engine_crash", 0),
             "other_by_type": {k[6:]: v for k, v in sorted(c.items()) if k.startswith("other:")},
@@ -614,17 +700,23 @@ def table(summary: dict, args) -> str:
         if not s.get("cases"):
             lines.append(f"{fmt:17s} {s.get('note', '')}")
             continue
-        lines.append(f"{fmt:17s} {s['seeds']:5d} {s['cases']:7d} {s['clean']:7d} {s['format_error']:9d} "
-                     f"{s['other']:6d} {s['signal']:6d} {s['timeout']:7d} {s['memory']:6d} {s['seconds']:8.1f}"
-                     + ("  (under way)" if s.get("partial") else ""))
+        lines.append(
+            f"{fmt:17s} {s['seeds']:5d} {s['cases']:7d} {s['clean']:7d} {s['format_error']:9d} "
+            f"{s['other']:6d} {s['signal']:6d} {s['timeout']:7d} {s['memory']:6d} {s['seconds']:8.1f}"
+            + ("  (under way)" if s.get("partial") else "")
+        )
     for fmt, s in summary.items():
         if s.get("engine_crash"):
-            lines.append(f"  {fmt}: {s['engine_crash']} of the FormatErrors were crashes of the compiled reader "
-                         "in its child process")
+            lines.append(
+                f"  {fmt}: {s['engine_crash']} of the FormatErrors were crashes of the compiled reader "
+                "in its child process"
+            )
     for fmt, s in summary.items():
         for sample in s.get("samples", []):
-            lines.append(f"  {fmt} case {sample['case']}: {sample['outcome']} {sample.get('type', '')} "
-                         f"{sample.get('message', '')[:150]}")
+            lines.append(
+                f"  {fmt} case {sample['case']}: {sample['outcome']} {sample.get('type', '')} "
+                f"{sample.get('message', '')[:150]}"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -632,8 +724,13 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--formats", nargs="+", default=list(FORMATS), choices=FORMATS)
-    parser.add_argument("--generators", nargs="+", default=list(GENERATOR_NAMES), choices=GENERATOR_NAMES,
-                        help="mutation: seeds with mutations; structure: files generated from the grammar")
+    parser.add_argument(
+        "--generators",
+        nargs="+",
+        default=list(GENERATOR_NAMES),
+        choices=GENERATOR_NAMES,
+        help="mutation: seeds with mutations; structure: files generated from the grammar",
+    )
     parser.add_argument("--cases", type=int, default=1000, help="cases per format")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=2, help="worker processes")
@@ -642,9 +739,14 @@ def main(argv=None) -> int:
     parser.add_argument("--out", help="write the table here (and JSON beside it, .json)")
     parser.add_argument("--reproduce", nargs=2, metavar=("FORMAT", "INDEX"), help="write one case to ./")
     parser.add_argument("--quiet", action="store_true")
-    parser.add_argument("--recheck", type=int, nargs="*", metavar="INDEX",
-                        help="read these cases (default: all --cases) again in this process, with the CPU "
-                             "seconds of each: tells a time-out of a busy machine from a slow case")
+    parser.add_argument(
+        "--recheck",
+        type=int,
+        nargs="*",
+        metavar="INDEX",
+        help="read these cases (default: all --cases) again in this process, with the CPU "
+        "seconds of each: tells a time-out of a busy machine from a slow case",
+    )
     args = parser.parse_args(argv)
     if args.worker:
         return worker()
@@ -654,8 +756,10 @@ def main(argv=None) -> int:
                 done = recheck(fmt, generator, args.recheck or range(args.cases), args.seed)
                 kinds = Counter(r["outcome"] for r in done)
                 slowest = max(done, key=lambda r: r["cpu_s"])
-                print(f"{fmt}:{generator}: {len(done)} cases, {dict(kinds)}, slowest case {slowest['case']} "
-                      f"{slowest['cpu_s']:.3f} CPU s")
+                print(
+                    f"{fmt}:{generator}: {len(done)} cases, {dict(kinds)}, slowest case {slowest['case']} "
+                    f"{slowest['cpu_s']:.3f} CPU s"
+                )
         return 0
     if args.reproduce:
         fmt, index = args.reproduce[0], int(args.reproduce[1])
@@ -665,12 +769,22 @@ def main(argv=None) -> int:
             Path(f"case{index}{suffix}").write_bytes(data)
             print(f"case{index}{suffix}")
         return 0
+
     def checkpoint(so_far: dict) -> None:  # a long run's counts are on disk as it goes
         if args.out:
             Path(args.out).write_text(table(so_far, args))
 
-    summary = run(args.formats, args.cases, args.seed, args.jobs, args.timeout, args.memory_mb,
-                  progress=not args.quiet and sys.stderr.isatty(), generators=args.generators, checkpoint=checkpoint)
+    summary = run(
+        args.formats,
+        args.cases,
+        args.seed,
+        args.jobs,
+        args.timeout,
+        args.memory_mb,
+        progress=not args.quiet and sys.stderr.isatty(),
+        generators=args.generators,
+        checkpoint=checkpoint,
+    )
     text = table(summary, args)
     print(text, end="")
     if args.out:

@@ -36,9 +36,42 @@ __all__ = ["GENERATORS", "asfamc_case", "bvh_case", "c3d_case", "c3d_file", "c3d
 
 #: Number tokens a text reader must refuse or survive.
 HOSTILE_NUMBERS = [
-    "nan", "NaN", "inf", "-inf", "infinity", "1e309", "-1e309", "1e308", "-1e308", "1e-320", "4e-324", "1e-400",
-    "1e300", "1e30", "1e12", "-1", "0", "-0", "65535", "65536", "4294967297", "1" * 19, "9" * 5000, "9_3",
-    "٣", "１２", "0x1A", "1,5", "--1", "+", ".", "e5", "1e", "", "\u00a0", "2.5",
+    "nan",
+    "NaN",
+    "inf",
+    "-inf",
+    "infinity",
+    "1e309",
+    "-1e309",
+    "1e308",
+    "-1e308",
+    "1e-320",
+    "4e-324",
+    "1e-400",
+    "1e300",
+    "1e30",
+    "1e12",
+    "-1",
+    "0",
+    "-0",
+    "65535",
+    "65536",
+    "4294967297",
+    "1" * 19,
+    "9" * 5000,
+    "9_3",
+    "٣",
+    "１２",
+    "0x1A",
+    "1,5",
+    "--1",
+    "+",
+    ".",
+    "e5",
+    "1e",
+    "",
+    "\u00a0",
+    "2.5",
 ]
 HOSTILE_NAMES = ["", "{", "}", "é" * 3, "x" * 5000, "a b", "\t", "#", "ROOT", "End", "\ufeff", "MOTION"]
 ROTATIONS = ["Xrotation", "Yrotation", "Zrotation"]
@@ -117,9 +150,12 @@ def bvh_case(rng: random.Random) -> dict[str, bytes]:
         out.append(f"{pad}  {c.word('CHANNELS')} {declared} " + " ".join(chans))
         n_channels += len(chans)
         if rng.random() < 0.4 and not many:
-            out += [f"{pad}  {c.word('End')} {c.word('Site')}", pad + "  " + c.word("{"),
-                    f"{pad}    OFFSET " + " ".join(c.number(rng.uniform(-5, 5)) for _ in range(3)),
-                    pad + "  " + c.word("}")]
+            out += [
+                f"{pad}  {c.word('End')} {c.word('Site')}",
+                pad + "  " + c.word("{"),
+                f"{pad}    OFFSET " + " ".join(c.number(rng.uniform(-5, 5)) for _ in range(3)),
+                pad + "  " + c.word("}"),
+            ]
         if c.hostile():  # a stray keyword or brace anywhere in the hierarchy
             out.append(pad + rng.choice(["}", "{", "MOTION", "ROOT x", "OFFSET 0 0 0", "CHANNELS 1 Xrotation"]))
     out += [c.word("}") for _ in range(open_depth)]
@@ -148,14 +184,22 @@ def asfamc_case(rng: random.Random) -> dict[str, bytes]:
     many = rng.random() < 0.01
     n_bones = rng.choice([10_001, 3000]) if many else rng.choice([1, 2, 3, 6, 12])
     asf = [":version 1.10", ":name fuzz", c.word(":units")]
-    asf += [f"  mass {c.number(1.0)}", f"  length {c.number(rng.choice(['0.45', '1', '2.54', '0.01']))}",
-            f"  angle {c.word(rng.choice(['deg', 'rad']), 'grad', 'degrees')}"]
+    asf += [
+        f"  mass {c.number(1.0)}",
+        f"  length {c.number(rng.choice(['0.45', '1', '2.54', '0.01']))}",
+        f"  angle {c.word(rng.choice(['deg', 'rad']), 'grad', 'degrees')}",
+    ]
     root_order = ["TX", "TY", "TZ", "RX", "RY", "RZ"]
     if c.hostile():
         root_order = root_order[: rng.randint(0, 6)] + [rng.choice(["TW", "rx", "RX"])]
-    asf += [c.word(":root"), "   order " + " ".join(root_order), f"   axis {c.word('XYZ', 'XYW', 'XXY')}",
-            "   position " + " ".join(c.number(0) for _ in range(3)),
-            "   orientation " + " ".join(c.number(0) for _ in range(3)), c.word(":bonedata")]
+    asf += [
+        c.word(":root"),
+        "   order " + " ".join(root_order),
+        f"   axis {c.word('XYZ', 'XYW', 'XXY')}",
+        "   position " + " ".join(c.number(0) for _ in range(3)),
+        "   orientation " + " ".join(c.number(0) for _ in range(3)),
+        c.word(":bonedata"),
+    ]
     dofs: dict[str, list[str]] = {}
     for b in range(n_bones):
         name = f"b{b}" if many else c.word(f"b{b}")
@@ -164,10 +208,14 @@ def asfamc_case(rng: random.Random) -> dict[str, bytes]:
             dof = dof + [rng.choice(["tx", "rw", dof[0] if dof else "rx"])]
         dofs[name] = dof
         direction = [c.number(rng.uniform(-1, 1)) for _ in range(3)]
-        asf += [c.word("  begin"), f"     id {b + 1}", f"     name {name}",
-                "     direction " + " ".join(direction if not c.hostile() else direction[:2]),
-                f"     length {c.number(rng.choice([0.5, 1, 3.2, 7]))}",
-                "     axis " + " ".join(c.number(rng.choice([0, 90, -45])) for _ in range(3)) + " " + c.word("XYZ")]
+        asf += [
+            c.word("  begin"),
+            f"     id {b + 1}",
+            f"     name {name}",
+            "     direction " + " ".join(direction if not c.hostile() else direction[:2]),
+            f"     length {c.number(rng.choice([0.5, 1, 3.2, 7]))}",
+            "     axis " + " ".join(c.number(rng.choice([0, 90, -45])) for _ in range(3)) + " " + c.word("XYZ"),
+        ]
         if dof:
             asf.append("    dof " + " ".join(dof))
             asf.append("    limits " + "\n           ".join(f"({c.number(-180)} {c.number(180)})" for _ in dof))
@@ -196,8 +244,10 @@ def asfamc_case(rng: random.Random) -> dict[str, bytes]:
                 amc.append(f"{n} " + " ".join(c.number(rng.uniform(-90, 90)) for _ in dof))
         if c.hostile():
             amc.append(rng.choice(["nobody 1 2 3", f"{names[0]} 1 2 3 4 5", "root 1"]))
-    return {".asf": ("\n".join(asf) + "\n").encode("utf-8", "surrogatepass"),
-            ".amc": ("\n".join(amc) + "\n").encode("utf-8", "surrogatepass")}
+    return {
+        ".asf": ("\n".join(asf) + "\n").encode("utf-8", "surrogatepass"),
+        ".amc": ("\n".join(amc) + "\n").encode("utf-8", "surrogatepass"),
+    }
 
 
 # --- C3D ----------------------------------------------------------------------------------------
@@ -281,9 +331,12 @@ def c3d_file(rng: random.Random, c: _Choices | None = None) -> bytes:
         return (rng.choice([-1, 1, 2, 4, 4, 4]), rng.choice(HOSTILE_REALS + HOSTILE_INTS))
 
     numbers = {
-        ("POINT", "USED"): typed(n_points), ("POINT", "FRAMES"): typed(n_frames),
-        ("POINT", "SCALE"): (4, real_or_hostile(stored_scale)), ("POINT", "RATE"): (4, real_or_hostile(rate)),
-        ("ANALOG", "USED"): typed(1 if analog else 0), ("ANALOG", "RATE"): (4, real_or_hostile(rate * analog)),
+        ("POINT", "USED"): typed(n_points),
+        ("POINT", "FRAMES"): typed(n_frames),
+        ("POINT", "SCALE"): (4, real_or_hostile(stored_scale)),
+        ("POINT", "RATE"): (4, real_or_hostile(rate)),
+        ("ANALOG", "USED"): typed(1 if analog else 0),
+        ("ANALOG", "RATE"): (4, real_or_hostile(rate * analog)),
     }
     if rng.random() < 0.3:
         numbers[("POINT", "DATA_START")] = typed(0)  # filled in below

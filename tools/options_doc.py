@@ -29,8 +29,16 @@ def page() -> str:
     from keyposes.options import markdown
     from keyposes.selection import SELECTORS
 
-    return "\n".join([HEAD, markdown({m: e.options for m, e in SELECTORS.items()}, title="Selectors"),
-                      markdown({n: e.options for n, e in EMBEDDINGS.items()}, title="Embeddings")]).rstrip() + "\n"
+    return (
+        "\n".join(
+            [
+                HEAD,
+                markdown({m: e.options for m, e in SELECTORS.items()}, title="Selectors"),
+                markdown({n: e.options for n, e in EMBEDDINGS.items()}, title="Embeddings"),
+            ]
+        ).rstrip()
+        + "\n"
+    )
 
 
 def main() -> int:

@@ -67,8 +67,10 @@ def main(argv=None) -> int:
     export(motion, np.arange(clip.start, motion.n_frames), tmp / "dense.glb")
     export(motion, keys, tmp / "keys.glb")
     _, dense = _curves(tmp / "dense.glb")
-    dense_values = {key: (np.array([kp.co[0] for kp in fc.keyframe_points]),
-                          np.array([kp.co[1] for kp in fc.keyframe_points])) for key, fc in dense.items()}
+    dense_values = {
+        key: (np.array([kp.co[0] for kp in fc.keyframe_points]), np.array([kp.co[1] for kp in fc.keyframe_points]))
+        for key, fc in dense.items()
+    }
     scene, reduced = _curves(tmp / "keys.glb")
     import bpy
 
@@ -90,9 +92,12 @@ def main(argv=None) -> int:
     for s in ax.spines.values():
         s.set_color("#555555")
     ax.set_xlabel(f"frame (scene at {scene.render.fps} fps)", color="#c8c8c8")
-    ax.set_title(f"{Path(args.clip).name}: {len(keys)} keys ({args.rate:.0%}) of {clip.n_frames} frames, "
-                 f"as imported by Blender {bpy.app.version_string} (bpy); faint: every frame",
-                 color="#e0e0e0", fontsize=10)
+    ax.set_title(
+        f"{Path(args.clip).name}: {len(keys)} keys ({args.rate:.0%}) of {clip.n_frames} frames, "
+        f"as imported by Blender {bpy.app.version_string} (bpy); faint: every frame",
+        color="#e0e0e0",
+        fontsize=10,
+    )
     leg = ax.legend(loc="center right", fontsize=8, facecolor="#2a2a2a", edgecolor="#555555")
     for t in leg.get_texts():
         t.set_color("#dddddd")

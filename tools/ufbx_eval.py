@@ -69,8 +69,12 @@ def read(path, fps: float, names) -> dict:
         out = {}
         for bn in bake.modified_nodes:
             r, t = bn.rotation_keys, bn.translation_keys
-            out[index[bn.typed_id]] = (r["time"].copy(), np.stack([r["value"][c] for c in "wxyz"], axis=-1),
-                                       t["time"].copy(), np.stack([t["value"][c] for c in "xyz"], axis=-1))
+            out[index[bn.typed_id]] = (
+                r["time"].copy(),
+                np.stack([r["value"][c] for c in "wxyz"], axis=-1),
+                t["time"].copy(),
+                np.stack([t["value"][c] for c in "xyz"], axis=-1),
+            )
         return out
 
     anim = stacks[0].anim
@@ -84,11 +88,21 @@ def read(path, fps: float, names) -> dict:
         "stack_times": (float(stacks[0].time_begin), float(stacks[0].time_end)),
         "curves": [scene.anim_curves[i].get_keyframes().copy() for i in range(scene.num_anim_curves)],
         "at_keys": local(bake_anim(scene, anim, resample_rate=fps, no_resample_rotation=True)),
-        "every": local(bake_anim(scene, anim, resample_rate=fps, max_keyframe_segments=1_000_000,
-                                 minimum_sample_rate=1e9)),
+        "every": local(
+            bake_anim(scene, anim, resample_rate=fps, max_keyframe_segments=1_000_000, minimum_sample_rate=1e9)
+        ),
         "rest_t": np.array([n.local_transform.translation.as_list() for n in nodes]),
-        "rest_q": np.array([[n.local_transform.rotation.w, n.local_transform.rotation.x,
-                             n.local_transform.rotation.y, n.local_transform.rotation.z] for n in nodes]),
+        "rest_q": np.array(
+            [
+                [
+                    n.local_transform.rotation.w,
+                    n.local_transform.rotation.x,
+                    n.local_transform.rotation.y,
+                    n.local_transform.rotation.z,
+                ]
+                for n in nodes
+            ]
+        ),
     }
 
 

@@ -57,8 +57,10 @@ def y_up_motion(motion: Motion) -> Motion:
         rot = [starts[root] + i for i, c in enumerate(chans) if c in ROTATION_CHANNELS]
         pos = {c: starts[root] + i for i, c in enumerate(chans) if c in POSITION_CHANNELS}
         if len(rot) != 3 or len(pos) not in (0, 3):
-            raise ValueError(f"root joint {sk.names[root]!r} needs three rotation channels and three or no "
-                             "position channels to be turned")
+            raise ValueError(
+                f"root joint {sk.names[root]!r} needs three rotation channels and three or no "
+                "position channels to be turned"
+            )
         order = sk.rotation_order(root)
         values[:, rot] = quat_to_euler(quat_mul(Z_TO_Y, q[:, root]), order, near=values[:, rot])
         offsets[root] = quat_rotate(Z_TO_Y, sk.offsets[root])
@@ -67,6 +69,12 @@ def y_up_motion(motion: Motion) -> Motion:
             turned = quat_rotate(Z_TO_Y, t[:, root] - sk.offsets[root] if additive else t[:, root])
             for axis, c in enumerate(POSITION_CHANNELS):
                 values[:, pos[c]] = turned[:, axis]
-    skeleton = Skeleton(names=sk.names, parents=sk.parents, offsets=offsets, channels=sk.channels,
-                        end_sites=sk.end_sites, additive_positions=sk.additive_positions)
+    skeleton = Skeleton(
+        names=sk.names,
+        parents=sk.parents,
+        offsets=offsets,
+        channels=sk.channels,
+        end_sites=sk.end_sites,
+        additive_positions=sk.additive_positions,
+    )
     return motion.replace(values=values, skeleton=skeleton, up_axis="y")

@@ -15,12 +15,50 @@ import numpy as np
 __all__ = ["body_root", "camera_axes", "moving_joints", "root_track", "side", "subtree", "up_axis", "y_up"]
 
 
-_LIMB_WORDS = frozenset((
-    "hipjoint", "hip", "femur", "thigh", "upleg", "upperleg", "knee", "tibia", "shin", "leg", "lowerleg",
-    "ankle", "foot", "toes", "toe", "toebase", "clavicle", "collar", "shoulder", "humerus", "arm", "uparm",
-    "upperarm", "shldr", "elbow", "radius", "forearm", "lowerarm", "wrist", "hand", "fingers", "finger",
-    "thumb", "index", "middle", "ring", "pinky", "eye", "ear", "buttock",
-))
+_LIMB_WORDS = frozenset(
+    (
+        "hipjoint",
+        "hip",
+        "femur",
+        "thigh",
+        "upleg",
+        "upperleg",
+        "knee",
+        "tibia",
+        "shin",
+        "leg",
+        "lowerleg",
+        "ankle",
+        "foot",
+        "toes",
+        "toe",
+        "toebase",
+        "clavicle",
+        "collar",
+        "shoulder",
+        "humerus",
+        "arm",
+        "uparm",
+        "upperarm",
+        "shldr",
+        "elbow",
+        "radius",
+        "forearm",
+        "lowerarm",
+        "wrist",
+        "hand",
+        "fingers",
+        "finger",
+        "thumb",
+        "index",
+        "middle",
+        "ring",
+        "pinky",
+        "eye",
+        "ear",
+        "buttock",
+    )
+)
 _NAME_PARTS = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+")
 
 

@@ -84,8 +84,11 @@ class FrameBudget:
                 raise SettingsError(f"a frame budget's {name} frame must be a whole number >= 0, got {v!r}")
         if self.last < self.first:
             raise SettingsError(f"a frame budget's last frame {self.last} comes before its first {self.first}")
-        if isinstance(self.cm, bool) or not isinstance(self.cm, numbers.Real) or not (
-                math.isfinite(float(self.cm)) and float(self.cm) > 0):
+        if (
+            isinstance(self.cm, bool)
+            or not isinstance(self.cm, numbers.Real)
+            or not (math.isfinite(float(self.cm)) and float(self.cm) > 0)
+        ):
             raise SettingsError(f"a frame budget must be a number of cm > 0, got {self.cm!r}")
         object.__setattr__(self, "cm", float(self.cm))
 
@@ -140,8 +143,10 @@ class Budget:
                 fbs.append(FrameBudget(*fb))
         object.__setattr__(self, "frame_budgets", tuple(fbs))
         if self.frame_budgets and (self.max_error is None or self.measure != "position_max_cm"):
-            raise SettingsError("per-frame budgets go with a cm budget on the worst joint error (max_error with "
-                                "measure position_max_cm)")
+            raise SettingsError(
+                "per-frame budgets go with a cm budget on the worst joint error (max_error with "
+                "measure position_max_cm)"
+            )
         given = [v for v in (self.n_keys, self.key_rate, self.max_error) if v is not None]
         if len(given) > 1:
             raise SettingsError("give one of n_keys, key_rate and max_error (--keys, --rate, --max-error)")
@@ -155,8 +160,12 @@ class Budget:
             n_keys_for_rate(self.key_rate, 2)  # the range check
             object.__setattr__(self, "key_rate", float(self.key_rate))
         if self.max_error is not None:
-            if (isinstance(self.max_error, bool) or not isinstance(self.max_error, numbers.Real)
-                    or not math.isfinite(self.max_error) or not self.max_error > 0):
+            if (
+                isinstance(self.max_error, bool)
+                or not isinstance(self.max_error, numbers.Real)
+                or not math.isfinite(self.max_error)
+                or not self.max_error > 0
+            ):
                 raise SettingsError(f"max_error must be a positive number, got {self.max_error!r}")
             object.__setattr__(self, "max_error", float(self.max_error))
         if self.measure not in MEASURES:

@@ -18,8 +18,9 @@ __all__ = ["FEATURES", "NO_POSITIONS", "Clip"]
 
 FEATURES = ("channels", "positions", "quaternions")
 #: The one line said wherever joint positions are needed and a clip has none.
-NO_POSITIONS = ("joint positions unavailable: the file has no bone lengths (AMASS: give the body model "
-                "with --body-model)")
+NO_POSITIONS = (
+    "joint positions unavailable: the file has no bone lengths (AMASS: give the body model with --body-model)"
+)
 
 
 @dataclass(frozen=True, eq=False)

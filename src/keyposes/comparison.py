@@ -193,8 +193,12 @@ def compare(
     def settings_of(name: str, budget: Budget) -> Settings:
         method, _, emb = name.partition(":")
         with naming(motion.source):
-            return settings.replace(method=method, embedding=emb or (embeddings[0] if embeddings else "tsne"),
-                                    selector_options=sel_opts.get(method, {}), budget=budget)
+            return settings.replace(
+                method=method,
+                embedding=emb or (embeddings[0] if embeddings else "tsne"),
+                selector_options=sel_opts.get(method, {}),
+                budget=budget,
+            )
 
     def run(name: str, budget: Budget) -> Extraction:
         return extract(motion, settings_of(name, budget), clip=clip, embeddings=cache)
@@ -207,8 +211,9 @@ def compare(
         if leader is None and SELECTORS[methods[0]].own_count:
             leader = names[0]
         if leader is None:
-            raise SettingsError("give a number of keys, a key rate or an error budget "
-                                "(or a method that chooses its own count)")
+            raise SettingsError(
+                "give a number of keys, a key rate or an error budget (or a method that chooses its own count)"
+            )
         if leader in SELECTORS:
             leader = method_key(leader, embeddings[0] if embeddings else None)
         results[leader] = run(leader, budget)
@@ -248,7 +253,9 @@ def _error_curves(clip, cache: Embeddings, results: Mapping[str, Extraction]) ->
         if entry.by_count is not None:
             by_count = entry.by_count(x, int(counts[-1]), **opts)  # every count in one pass
         else:
+
             def by_count(n, x=x, method=s.method, opts=opts):
                 return select(x, method, Budget(n_keys=int(n)), **opts)
+
         out[name] = (counts, np.array([mae(by_count(int(n))) for n in counts]))
     return out

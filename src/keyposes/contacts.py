@@ -272,10 +272,19 @@ def detect_contacts(
     joints = tuple(j for leg in legs for j in leg)
     if not joints:
         what = "no marker labelled like a foot, ankle, heel or toe" if parents is None else "no foot joint"
-        return Contacts(joints=(), names=(), legs=(), up=up, floor_cm=None, clearance_cm=np.zeros(0),
-                        heights_cm=np.zeros((n, 0)), in_contact=np.zeros((n, 0), dtype=bool),
-                        apexes=np.zeros(0, dtype=np.int64), holds=holds,
-                        note=f"{what} (the clip has no legs to plant): contacts skipped")
+        return Contacts(
+            joints=(),
+            names=(),
+            legs=(),
+            up=up,
+            floor_cm=None,
+            clearance_cm=np.zeros(0),
+            heights_cm=np.zeros((n, 0)),
+            in_contact=np.zeros((n, 0), dtype=bool),
+            apexes=np.zeros(0, dtype=np.int64),
+            holds=holds,
+            note=f"{what} (the clip has no legs to plant): contacts skipped",
+        )
     feet = P[:, list(joints), :]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # frames with every foot marker missing
@@ -295,19 +304,37 @@ def detect_contacts(
         k += len(leg)
     in_contact = np.zeros((n, len(joints)), dtype=bool)
     for i in range(len(joints)):
-        locked = _lock(heights[:, i], speed[:, i], flat[:, i], height_cm=height_cm, speed_m_s=speed_m_s,
-                       release_drift_cm=release_drift_cm)
+        locked = _lock(
+            heights[:, i],
+            speed[:, i],
+            flat[:, i],
+            height_cm=height_cm,
+            speed_m_s=speed_m_s,
+            release_drift_cm=release_drift_cm,
+        )
         for a, b in runs(locked):
             if b - a + 1 >= int(min_span):
-                in_contact[a:b + 1, i] = True
+                in_contact[a : b + 1, i] = True
     # a flight needs both feet in the air: without a left and a right foot (a single tracked
     # leg, unlabelled foot markers) every swing would look like one
     sides = {body.side(names[j]) for j in joints}
-    apexes = (_apexes(P, parents, up, in_contact, int(min_span), float(fps)) if {"left", "right"} <= sides
-              else np.zeros(0, dtype=np.int64))
-    return Contacts(joints=joints, names=tuple(names[j] for j in joints), legs=tuple(legs_idx), up=up,
-                    floor_cm=floor, clearance_cm=clearance, heights_cm=heights, in_contact=in_contact,
-                    apexes=apexes, holds=holds)
+    apexes = (
+        _apexes(P, parents, up, in_contact, int(min_span), float(fps))
+        if {"left", "right"} <= sides
+        else np.zeros(0, dtype=np.int64)
+    )
+    return Contacts(
+        joints=joints,
+        names=tuple(names[j] for j in joints),
+        legs=tuple(legs_idx),
+        up=up,
+        floor_cm=floor,
+        clearance_cm=clearance,
+        heights_cm=heights,
+        in_contact=in_contact,
+        apexes=apexes,
+        holds=holds,
+    )
 
 
 def _speed(flat: NDArray[np.float64], fps: float) -> NDArray[np.float64]:
@@ -356,14 +383,15 @@ def _apexes(P, parents, up, in_contact, min_flight, fps) -> NDArray[np.int64]:
     for a, b in runs(~in_contact.any(axis=1)):
         if a == 0 or b == n - 1 or b - a + 1 < min_flight or (b - a + 1) / fps > MAX_FLIGHT_S:
             continue
-        t = a + int(np.argmax(y[a:b + 1]))
+        t = a + int(np.argmax(y[a : b + 1]))
         if a < t < b and v[t - 1] > 0 and v[t + 1] < 0:
             out.append(t)
     return np.array(out, dtype=np.int64)
 
 
-def find_holds(positions: ArrayLike, *, hold_frames: int = DEFAULT_HOLD_FRAMES,
-               hold_cm: float = DEFAULT_HOLD_CM) -> tuple[tuple[int, int], ...]:
+def find_holds(
+    positions: ArrayLike, *, hold_frames: int = DEFAULT_HOLD_FRAMES, hold_cm: float = DEFAULT_HOLD_CM
+) -> tuple[tuple[int, int], ...]:
     """Still spans ``(first, last)``: at least ``hold_frames`` frames in which every joint
     (missing markers ignored) stays within ``hold_cm`` of its position at the span's first
     frame. Spans do not overlap; each is as long as it goes from its first frame.

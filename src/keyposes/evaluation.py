@@ -26,8 +26,9 @@ from keyposes.storage import INTERPOLATIONS
 __all__ = ["Evaluation", "error_of_keys", "evaluate", "played_positions"]
 
 
-def played_positions(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp",
-                     interpolation: str = "linear") -> NDArray[np.float64]:
+def played_positions(
+    clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", interpolation: str = "linear"
+) -> NDArray[np.float64]:
     """Joint (marker) positions in cm of the clip played from ``keys`` (clip rows).
 
     ``interpolation="linear"``: :func:`keyposes.reconstruction.rebuilt_positions` with
@@ -80,8 +81,14 @@ class Evaluation:
     errors: dict[str, Any]
 
 
-def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", interpolation: str = "linear",
-             contacts: Contacts | None = None) -> Evaluation:
+def evaluate(
+    clip: Clip,
+    keys: ArrayLike,
+    *,
+    rebuild: str = "slerp",
+    interpolation: str = "linear",
+    contacts: Contacts | None = None,
+) -> Evaluation:
     """Rebuild ``clip`` from ``keys`` (clip rows) and measure the errors.
 
     Parameters
@@ -135,9 +142,14 @@ def evaluate(clip: Clip, keys: ArrayLike, *, rebuild: str = "slerp", interpolati
     )
 
 
-def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp",
-                  interpolation: str = "linear",
-                  budgets: NDArray[np.float64] | None = None) -> Callable[[NDArray[np.int64]], float]:
+def error_of_keys(
+    clip: Clip,
+    measure: str,
+    *,
+    rebuild: str = "slerp",
+    interpolation: str = "linear",
+    budgets: NDArray[np.float64] | None = None,
+) -> Callable[[NDArray[np.int64]], float]:
     """``keys -> error``: the ``measure`` (one of :data:`keyposes.metrics.MEASURES`) of the
     clip rebuilt from ``keys`` (positions as :func:`played_positions` plays them), for an error
     budget; cm for ``position_*``, channel units else.
@@ -155,8 +167,9 @@ def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp",
         E = float(np.max(B[np.isfinite(B)]))
 
         def scaled(keys: NDArray[np.int64]) -> float:
-            d = metrics.position_distances(clip.positions, played_positions(clip, keys, rebuild=rebuild,
-                                                                             interpolation=interpolation))
+            d = metrics.position_distances(
+                clip.positions, played_positions(clip, keys, rebuild=rebuild, interpolation=interpolation)
+            )
             with np.errstate(invalid="ignore"):
                 r = np.where(np.isfinite(B), d / B, 0.0)
             return float(E * np.nanmax(r))
@@ -164,8 +177,9 @@ def error_of_keys(clip: Clip, measure: str, *, rebuild: str = "slerp",
         return scaled
     if measure in metrics.POSITION_MEASURES:
         if not clip.positions_known:
-            raise SettingsError(f"error measure {measure}: {NO_POSITIONS}; or budget a channel measure "
-                                "(--error-measure mae or max_abs)")
+            raise SettingsError(
+                f"error measure {measure}: {NO_POSITIONS}; or budget a channel measure (--error-measure mae or max_abs)"
+            )
 
         def error(keys: NDArray[np.int64]) -> float:
             P_r = played_positions(clip, keys, rebuild=rebuild, interpolation=interpolation)

@@ -140,15 +140,18 @@ def make_clip(motion: Motion, *, keep_reference_frame: bool = False, start=None,
     sub = motion.frames(lo, hi)
     unseen: tuple[str, ...] = ()
     if motion.skeleton is None:
-        all_names = tuple(motion.markers) if motion.markers is not None else tuple(
-            f"marker{i}" for i in range(sub.values.shape[1] // 3)
+        all_names = (
+            tuple(motion.markers)
+            if motion.markers is not None
+            else tuple(f"marker{i}" for i in range(sub.values.shape[1] // 3))
         )
         # A marker with no sample in the frames used cannot be measured: it is left out (the
         # errors are over the markers seen) and named in Clip.unseen and the record.
         seen = np.isfinite(sub.values.reshape(sub.n_frames, -1, 3)).all(axis=2).any(axis=0)
         if not seen.any():
-            raise FormatError(f"no marker has a sample in frames {lo} to {hi - 1}: nothing to measure",
-                              path=motion.source)
+            raise FormatError(
+                f"no marker has a sample in frames {lo} to {hi - 1}: nothing to measure", path=motion.source
+            )
         unseen = tuple(n for n, s in zip(all_names, seen, strict=True) if not s)
         names = tuple(n for n, s in zip(all_names, seen, strict=True) if s)
         channels = fill_gaps(sub.values[:, np.repeat(seen, 3)])

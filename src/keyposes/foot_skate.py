@@ -77,8 +77,15 @@ def stance_drift_max_cm(contacts: Contacts, original: ArrayLike, rebuilt: ArrayL
     return float(np.nanmax(np.where(contacts.in_contact, d, np.nan)))
 
 
-def skating_pairs(contacts: Contacts, positions: ArrayLike, fps: float, *, height_cm: float = DEFAULT_HEIGHT_CM,
-                  speed_m_s: float = DEFAULT_SPEED_M_S, window: int = GMD_WINDOW) -> np.ndarray | None:
+def skating_pairs(
+    contacts: Contacts,
+    positions: ArrayLike,
+    fps: float,
+    *,
+    height_cm: float = DEFAULT_HEIGHT_CM,
+    speed_m_s: float = DEFAULT_SPEED_M_S,
+    window: int = GMD_WINDOW,
+) -> np.ndarray | None:
     """The frame pairs GMD counts as skating, per leg: bool (n_frames - 1, n_legs), or None
     without a foot or with fewer than 2 frames (arguments as :func:`skating_ratio`)."""
     from scipy.ndimage import uniform_filter1d  # on use: import keyposes loads no scipy
@@ -99,8 +106,15 @@ def skating_pairs(contacts: Contacts, positions: ArrayLike, fps: float, *, heigh
     return contact & (vel > speed_m_s) & (avg > speed_m_s)
 
 
-def skating_ratio(contacts: Contacts, positions: ArrayLike, fps: float, *, height_cm: float = DEFAULT_HEIGHT_CM,
-                  speed_m_s: float = DEFAULT_SPEED_M_S, window: int = GMD_WINDOW) -> float | None:
+def skating_ratio(
+    contacts: Contacts,
+    positions: ArrayLike,
+    fps: float,
+    *,
+    height_cm: float = DEFAULT_HEIGHT_CM,
+    speed_m_s: float = DEFAULT_SPEED_M_S,
+    window: int = GMD_WINDOW,
+) -> float | None:
     """GMD's skating ratio of ``positions`` (the original's or a rebuild's), in [0, 1].
 
     Parameters

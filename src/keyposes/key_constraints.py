@@ -40,8 +40,9 @@ def _whole(name: str, v: Any, low: int) -> None:
 
 
 def _positive(name: str, v: Any) -> None:
-    if v is not None and (isinstance(v, bool) or not isinstance(v, numbers.Real) or not (
-            math.isfinite(float(v)) and float(v) > 0)):
+    if v is not None and (
+        isinstance(v, bool) or not isinstance(v, numbers.Real) or not (math.isfinite(float(v)) and float(v) > 0)
+    ):
         raise SettingsError(f"{_flag(name)} must be a number > 0, got {v!r}")
 
 
@@ -99,8 +100,11 @@ class KeyConstraints:
         _whole("hold_frames", self.hold_frames, 2)
         for name in ("foot_drift", "contact_height", "contact_speed"):
             _positive(name, getattr(self, name))
-        if self.floor_height is not None and (isinstance(self.floor_height, bool) or not isinstance(
-                self.floor_height, numbers.Real) or not math.isfinite(self.floor_height)):
+        if self.floor_height is not None and (
+            isinstance(self.floor_height, bool)
+            or not isinstance(self.floor_height, numbers.Real)
+            or not math.isfinite(self.floor_height)
+        ):
             raise SettingsError(f"{_flag('floor_height')} must be a number of cm, got {self.floor_height!r}")
 
     @property
@@ -113,14 +117,22 @@ class KeyConstraints:
 
     def contact_options(self) -> dict[str, Any]:
         """The keyword arguments of :func:`keyposes.contacts.detect_contacts`."""
-        return {"height_cm": self.contact_height, "speed_m_s": self.contact_speed, "min_span": self.min_contact,
-                "floor_cm": self.floor_height, "hold_frames": self.hold_frames}
+        return {
+            "height_cm": self.contact_height,
+            "speed_m_s": self.contact_speed,
+            "min_span": self.min_contact,
+            "floor_cm": self.floor_height,
+            "hold_frames": self.hold_frames,
+        }
 
     def to_dict(self) -> dict[str, Any]:
         """The settings that differ from the defaults (JSON-ready)."""
         default = KeyConstraints()
-        return {f.name: (list(v) if isinstance(v, tuple) else v)
-                for f in dataclasses.fields(self) if (v := getattr(self, f.name)) != getattr(default, f.name)}
+        return {
+            f.name: (list(v) if isinstance(v, tuple) else v)
+            for f in dataclasses.fields(self)
+            if (v := getattr(self, f.name)) != getattr(default, f.name)
+        }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> KeyConstraints:
@@ -163,7 +175,7 @@ class Resolved:
         n = self.contacts.in_contact.shape[0]
         B = np.full((n, n_joints), np.inf)
         for joints, a, b, cm in self.frame_budgets:
-            B[a:b + 1, joints] = np.minimum(B[a:b + 1, joints], cm)
+            B[a : b + 1, joints] = np.minimum(B[a : b + 1, joints], cm)
         return B
 
     def budget_matrix(self, n_joints: int, max_error: float) -> NDArray[np.float64] | None:
@@ -173,8 +185,13 @@ class Resolved:
         return None if F is None else np.minimum(F, float(max_error))
 
 
-def resolve(constraints: KeyConstraints, clip: Clip, *, frame_budgets: Sequence[FrameBudget] = (),
-            contacts: _contacts.Contacts | None = None) -> Resolved:
+def resolve(
+    constraints: KeyConstraints,
+    clip: Clip,
+    *,
+    frame_budgets: Sequence[FrameBudget] = (),
+    contacts: _contacts.Contacts | None = None,
+) -> Resolved:
     """The rows the constraints force on ``clip``, its per-frame budgets, and its contacts.
 
     Raises ``SettingsError`` for a forced key or a frame budget outside the frames used, an
@@ -199,19 +216,28 @@ def resolve(constraints: KeyConstraints, clip: Clip, *, frame_budgets: Sequence[
         gaps = np.diff(forced)
         g = int(np.argmin(gaps))
         if gaps[g] < c.min_spacing:
-            raise SettingsError(f"the forced keys {forced[g] + clip.start} and {forced[g + 1] + clip.start} are "
-                                f"closer than --min-spacing {c.min_spacing} frames")
+            raise SettingsError(
+                f"the forced keys {forced[g] + clip.start} and {forced[g + 1] + clip.start} are "
+                f"closer than --min-spacing {c.min_spacing} frames"
+            )
     budgets: list[tuple[NDArray[np.int64], int, int, float]] = []
     index = {name: j for j, name in enumerate(clip.joint_names)}
     for fb in frame_budgets:
         if fb.first < first or fb.last > last:
-            raise SettingsError(f"a frame budget on frames {fb.first}-{fb.last} is outside the file frames used "
-                                f"({first}-{last})")
+            raise SettingsError(
+                f"a frame budget on frames {fb.first}-{fb.last} is outside the file frames used ({first}-{last})"
+            )
         unknown = [j for j in fb.joints if j not in index]
         if unknown:
             raise SettingsError(f"a frame budget names joint(s) the clip does not have: {', '.join(unknown)}")
-        budgets.append((np.array([index[j] for j in fb.joints], dtype=np.int64), fb.first - clip.start,
-                        fb.last - clip.start, fb.cm))
+        budgets.append(
+            (
+                np.array([index[j] for j in fb.joints], dtype=np.int64),
+                fb.first - clip.start,
+                fb.last - clip.start,
+                fb.cm,
+            )
+        )
     if c.foot_drift is not None:
         for i, j in enumerate(found.joints):
             for a, b in _contacts.runs(found.in_contact[:, i]):
@@ -251,7 +277,6 @@ def keys_from_record(path: str | os.PathLike[str]) -> tuple[int, ...]:
     except json.JSONDecodeError as exc:
         raise FormatError(f"column {exc.colno}: not JSON ({exc.msg})", path=name, line=exc.lineno) from None
     keys = d.get("keys") if isinstance(d, dict) else None
-    if not isinstance(keys, list) or not all(isinstance(k, int) and not isinstance(k, bool) and k >= 0
-                                             for k in keys):
+    if not isinstance(keys, list) or not all(isinstance(k, int) and not isinstance(k, bool) and k >= 0 for k in keys):
         raise FormatError('not a keyposes record (no "keys" list of file frames)', path=name)
     return tuple(keys)

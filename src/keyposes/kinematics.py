@@ -272,9 +272,7 @@ def positions_and_quaternions(motion: Motion, values=None, *, scale: float = 1.0
 def end_site_positions(motion: Motion, values=None) -> np.ndarray:
     """World positions of the ``End Site`` points, shape (n_frames, n_end_sites, 3), file units."""
     skeleton = _require_skeleton(motion)
-    world_m, world_p = _world(
-        local_quaternions(motion, values), local_translations(motion, values), skeleton.parents
-    )
+    world_m, world_p = _world(local_quaternions(motion, values), local_translations(motion, values), skeleton.parents)
     out = np.empty((world_p.shape[0], len(skeleton.end_sites), 3))
     for e, (j, offset) in enumerate(skeleton.end_sites):
         out[:, e] = world_p[:, j] + world_m[:, j] @ np.asarray(offset, dtype=np.float64)

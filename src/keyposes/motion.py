@@ -175,9 +175,7 @@ class Motion:
         if not self.channel_names and self.skeleton is not None:
             object.__setattr__(self, "channel_names", self.skeleton.column_names())
         if self.skeleton is not None and self.skeleton.n_channels != values.shape[1]:
-            raise ValueError(
-                f"skeleton declares {self.skeleton.n_channels} channels, values have {values.shape[1]}"
-            )
+            raise ValueError(f"skeleton declares {self.skeleton.n_channels} channels, values have {values.shape[1]}")
 
     @property
     def n_frames(self) -> int:

@@ -119,8 +119,9 @@ class Option:
         if self.kind in ("choice", "list"):
             what = ("one of " if self.kind == "choice" else "comma-separated: ") + ", ".join(map(str, self.choices))
         else:
-            what = {"float": "number", "int": "whole number", "bool": "true or false", "str": "text",
-                    "any": "value"}[self.kind]
+            what = {"float": "number", "int": "whole number", "bool": "true or false", "str": "text", "any": "value"}[
+                self.kind
+            ]
             rng = self.range_text()
             if rng:
                 what += f", {rng}"
@@ -196,8 +197,9 @@ def check_value(o: Option, value: Any) -> None:
             raise SettingsError(f"{o.name} must be a list of: {', '.join(map(str, o.choices))}, got {value!r}")
         bad = [v for v in items if v not in o.choices]
         if bad:
-            raise SettingsError(f"unknown {o.what or o.name} {', '.join(map(repr, bad))}; "
-                                f"choose from {', '.join(map(str, o.choices))}")
+            raise SettingsError(
+                f"unknown {o.what or o.name} {', '.join(map(repr, bad))}; choose from {', '.join(map(str, o.choices))}"
+            )
         if not items:
             raise SettingsError(f"{o.name} needs at least one of: {', '.join(map(str, o.choices))}")
     elif o.kind == "str" and not isinstance(value, str):
@@ -248,7 +250,9 @@ def markdown(owners: Mapping[str, Sequence[Option]], *, title: str) -> str:
         out += ["| option | flag | type | default | what |", "|---|---|---|---|---|"]
         for o in rows:
             default = "none" if o.default is None else f"`{o.default!r}`"
-            out.append(f"| `{o.name}` | {f'`{o.flag}`' if o.flag else ''} | {_cell(o.describe())} | {_cell(default)} "
-                       f"| {_cell(o.help)} |")
+            out.append(
+                f"| `{o.name}` | {f'`{o.flag}`' if o.flag else ''} | {_cell(o.describe())} | {_cell(default)} "
+                f"| {_cell(o.help)} |"
+            )
         out.append("")
     return "\n".join(out)

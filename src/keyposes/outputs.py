@@ -121,8 +121,11 @@ def dumps(obj: Any) -> str:
     ready, nulled = json_ready(obj)
     if nulled:
         shown = ", ".join(nulled[:5]) + (f" and {len(nulled) - 5} more" if len(nulled) > 5 else "")
-        warnings.warn(f"{len(nulled)} number{'s' if len(nulled) != 1 else ''} not finite, written as null: {shown}",
-                      NotFiniteWarning, stacklevel=2)
+        warnings.warn(
+            f"{len(nulled)} number{'s' if len(nulled) != 1 else ''} not finite, written as null: {shown}",
+            NotFiniteWarning,
+            stacklevel=2,
+        )
     return json.dumps(ready, indent=2, allow_nan=False)
 
 
@@ -137,8 +140,11 @@ def info_line(s: Mapping[str, Any]) -> str:
         what = f"{s['n_joints']} joints, {s['n_channels']} channels, rotation orders {orders}"
         layout = s["meta"].get("layout") if s.get("meta") else None
         if layout is not None:  # AMASS: the body family, where the bone lengths come from, Z up
-            bones = (f"bone lengths from {s['meta']['body_model']}" if s["meta"].get("body_model")
-                     else "no body model given: no bone lengths")
+            bones = (
+                f"bone lengths from {s['meta']['body_model']}"
+                if s["meta"].get("body_model")
+                else "no body model given: no bone lengths"
+            )
             gender = f"{s['meta']['gender']}, " if s["meta"].get("gender") else ""
             what += f" ({layout}, {gender}{bones}, {s['meta'].get('up_axis', 'y')} up)"
     else:
@@ -161,8 +167,10 @@ def _fbx_facts(meta: Mapping[str, Any]) -> str:
     listed = ", ".join(f"{t['name']!r} ({t['frames']} frame{'s' if t['frames'] != 1 else ''})" for t in takes)
     version = meta["fbx_version"]
     creator = f" by {meta['creator']}" if meta.get("creator") else ""
-    return (f"; take {meta['take']!r} (takes: {listed}); FBX {version // 1000}.{version % 1000 // 100}"
-            f"{' binary' if meta.get('binary') else ' ASCII'}{creator}, {meta['axes']}")
+    return (
+        f"; take {meta['take']!r} (takes: {listed}); FBX {version // 1000}.{version % 1000 // 100}"
+        f"{' binary' if meta.get('binary') else ' ASCII'}{creator}, {meta['axes']}"
+    )
 
 
 def _unit_evidence(d: Mapping[str, Any] | None) -> str:
@@ -171,8 +179,10 @@ def _unit_evidence(d: Mapping[str, Any] | None) -> str:
         return "" if not d else f", {d.get('source', 'given')}"
     if d.get("height_cm") is None:
         return f", {d.get('confidence', 'no')} confidence"
-    return (f", detected from a {d['extent']:.3g}-unit rest pose: {d['height_cm']:.0f} cm tall, "
-            f"{d['confidence']} confidence, margin {d['margin']:.2f}x")
+    return (
+        f", detected from a {d['extent']:.3g}-unit rest pose: {d['height_cm']:.0f} cm tall, "
+        f"{d['confidence']} confidence, margin {d['margin']:.2f}x"
+    )
 
 
 def summary_line(r: Result) -> str:
@@ -185,9 +195,12 @@ def summary_line(r: Result) -> str:
         f"{r.source}: {r.n_keys}{cubic} keys of {r.n_frames_used} frames "
         f"({100 * r.compression_ratio:.2f} %{floats}), {r.method}{emb}; "
         f"MAE {e.mae:.4g}, RMSE {e.rmse:.4g}, max {e.max_abs:.4g} ({e.max_abs_channel} at frame {e.max_abs_frame}); "
-        + (f"{point_word(r.format)} {e.position_mean_cm:.3g} cm mean, {e.position_p99_cm:.3g} cm p99, "
-           f"{e.position_max_cm:.3g} cm max ({e.position_max_joint} at frame {e.position_max_frame}); "
-           if e.positions_known else f"{NO_POSITIONS}; ")
+        + (
+            f"{point_word(r.format)} {e.position_mean_cm:.3g} cm mean, {e.position_p99_cm:.3g} cm p99, "
+            f"{e.position_max_cm:.3g} cm max ({e.position_max_joint} at frame {e.position_max_frame}); "
+            if e.positions_known
+            else f"{NO_POSITIONS}; "
+        )
         + f"{skate_text(e)}{r.seconds:.2f} s"
     )
 
@@ -200,8 +213,10 @@ def skate_text(e: Any) -> str:
     """The feet of an :class:`~keyposes.result.Errors`, for :func:`summary_line` ("" without feet)."""
     if e.skating_ratio_original is None:
         return ""
-    return (f"feet: skate {_opt(e.skate_cm, '.3g')} cm/frame, stance drift {_opt(e.stance_drift_max_cm, '.3g')} cm "
-            f"max, skating ratio {e.skating_ratio:.3f} (original {e.skating_ratio_original:.3f}); ")
+    return (
+        f"feet: skate {_opt(e.skate_cm, '.3g')} cm/frame, stance drift {_opt(e.stance_drift_max_cm, '.3g')} cm "
+        f"max, skating ratio {e.skating_ratio:.3f} (original {e.skating_ratio_original:.3f}); "
+    )
 
 
 def _cm(value: float | None) -> str:
@@ -230,8 +245,10 @@ def comparison_table(comparisons: Sequence[Comparison]) -> str:
             )
         first_row = next(iter(c.results.values()), None)
         if first_row is not None and first_row.result.errors.skating_ratio_original is not None:
-            lines.append(f"  {'original':<16}{'':>6}{'':>9}{'':>9}{'':>10}{'':>10}{'':>10}{'':>9}{'':>9}{'':>9}{'':>7}"
-                         f"{'':>7}{first_row.result.errors.skating_ratio_original:>8.3f}")
+            lines.append(
+                f"  {'original':<16}{'':>6}{'':>9}{'':>9}{'':>10}{'':>10}{'':>10}{'':>9}{'':>9}{'':>9}{'':>7}"
+                f"{'':>7}{first_row.result.errors.skating_ratio_original:>8.3f}"
+            )
         lines.append("")
     lines.append(
         "MAE, RMSE, max: the paper's channel errors (degrees and file units) of the linear rebuild; "
@@ -290,8 +307,10 @@ def extraction_outputs(source: PathLike, out_dir: PathLike, *, bvh: bool = False
             before = None
         if before is None or not _same_path(before, source):
             what = f"the keys of {before}" if before else "a file keyposes did not write"
-            raise OutputError(f"holds {what}; not overwritten with those of {source} "
-                              "(choose another --out folder, or remove it)", path=str(record))
+            raise OutputError(
+                f"holds {what}; not overwritten with those of {source} (choose another --out folder, or remove it)",
+                path=str(record),
+            )
     return outputs
 
 
@@ -337,5 +356,5 @@ def rebuilt_motion(ex: Extraction, motion: Motion) -> Motion:
     first, last = ex.result.frames_used
     rebuilt = reconstruct(motion.frames(first, last + 1), ex.key_rows, mode=ex.result.settings.rebuild)
     values = np.array(motion.values, copy=True)
-    values[first:last + 1] = rebuilt.values
+    values[first : last + 1] = rebuilt.values
     return motion.replace(values=values)

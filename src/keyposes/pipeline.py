@@ -59,8 +59,12 @@ class Embeddings:
             options = dict(settings.embedding_options)
             if embedding(settings.embedding).reports_progress and self.progress is not None:
                 options["progress"] = self.progress  # the others report only (1, 1)
-            Y = embed(self.clip.feature_matrix(settings.features), settings.embedding,
-                      random_state=settings.random_state, **options)
+            Y = embed(
+                self.clip.feature_matrix(settings.features),
+                settings.embedding,
+                random_state=settings.random_state,
+                **options,
+            )
             self._cache[key] = (Y, time.perf_counter() - t0)
         return self._cache[key]
 
@@ -82,17 +86,22 @@ def check_fits(clip: Clip, settings: Settings, motion: Motion | None = None) -> 
         if motion is not None and motion.reference_frame == clip.start - 1 == 0 and settings.budget.n_keys is not None:
             raise SettingsError(
                 f"{exc}: the file has {motion.n_frames} frames, but its reference (T-pose) frame 0 is left out "
-                "(keep it with --keep-reference-frame)") from None
+                "(keep it with --keep-reference-frame)"
+            ) from None
         raise
     if settings.features == "quaternions" and clip.quaternions is None:
         raise SettingsError("marker data has no joint rotations: use --features positions or channels")
     if not clip.positions_known:
         if settings.features == "positions":
-            raise SettingsError(f"--features positions: {NO_POSITIONS}; choose keys in rotation space "
-                                "(--features quaternions or channels)")
+            raise SettingsError(
+                f"--features positions: {NO_POSITIONS}; choose keys in rotation space "
+                "(--features quaternions or channels)"
+            )
         if settings.budget.max_error is not None and settings.budget.measure in POSITION_MEASURES:
-            raise SettingsError(f"error measure {settings.budget.measure}: {NO_POSITIONS}; or budget a channel "
-                                "measure (--error-measure mae or max_abs)")
+            raise SettingsError(
+                f"error measure {settings.budget.measure}: {NO_POSITIONS}; or budget a channel "
+                "measure (--error-measure mae or max_abs)"
+            )
 
 
 @contextmanager
@@ -152,14 +161,14 @@ def extract(
     settings = Settings() if settings is None else settings
     with naming(motion.source):
         if clip is None:
-            clip = make_clip(motion, keep_reference_frame=settings.keep_reference_frame,
-                             **clip_range(motion, settings))
+            clip = make_clip(motion, keep_reference_frame=settings.keep_reference_frame, **clip_range(motion, settings))
         check_fits(clip, settings, motion)
         Y, embedding_seconds = None, None
         # A static trial (one frame), or a clip too short to embed when no count is asked: every
         # frame is a key (nothing to choose between; the lossless answer) instead of a refusal.
         too_short = settings.embeds and clip.n_frames < min_frames(
-            settings.embedding, settings.embedding_options.get("n_components", 3))
+            settings.embedding, settings.embedding_options.get("n_components", 3)
+        )
         single = clip.n_frames == 1 or (too_short and settings.budget.count(clip.n_frames) is None)
         if settings.embeds and not single:
             embeddings = embeddings or Embeddings(clip, progress)
@@ -176,12 +185,18 @@ def extract(
             budget = settings.budget
             found = resolve(settings.constraints, clip, frame_budgets=budget.frame_budgets)
             n_joints = clip.positions.shape[1]
-            rules = Rules(forced=found.forced, min_spacing=found.min_spacing or 1,
-                          frame_budgets=found.frame_matrix(n_joints))
+            rules = Rules(
+                forced=found.forced, min_spacing=found.min_spacing or 1, frame_budgets=found.frame_matrix(n_joints)
+            )
             error = None
             if budget.max_error is not None:
-                error = error_of_keys(clip, budget.measure, rebuild=settings.rebuild, interpolation=interpolation,
-                                      budgets=found.budget_matrix(n_joints, budget.max_error))
+                error = error_of_keys(
+                    clip,
+                    budget.measure,
+                    rebuild=settings.rebuild,
+                    interpolation=interpolation,
+                    budgets=found.budget_matrix(n_joints, budget.max_error),
+                )
             keys = select(x, settings.method, budget, error=error, rules=rules, **settings.selector_options)
             contacts = found.contacts
         ev = evaluate(clip, keys, rebuild=settings.rebuild, interpolation=interpolation, contacts=contacts)
@@ -192,8 +207,13 @@ def extract(
         curves = characteristic_curves(Y, fps=clip.fps, smoothing=smoothing)
     result = Result.of(motion, clip, keys, ev, settings, seconds=seconds, embedding_seconds=embedding_seconds)
     return Extraction(
-        result=result, clip=clip, Y=Y, curves=curves, rebuilt_positions=ev.rebuilt_positions,
-        channel_error=ev.channel_error, position_error=ev.position_error,
+        result=result,
+        clip=clip,
+        Y=Y,
+        curves=curves,
+        rebuilt_positions=ev.rebuilt_positions,
+        channel_error=ev.channel_error,
+        position_error=ev.position_error,
     )
 
 

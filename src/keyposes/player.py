@@ -83,8 +83,10 @@ def player_data(ex, *, max_frames=MAX_PLAYER_FRAMES) -> dict:
         "pos_err": rounded(ex.position_error, 3),
         "chan_err": rounded(ex.channel_error, 4),
         "along": [float(along[0]), float(along[2])],
-        "root": np.round(geometry.root_track(P, markers=markers)[frames][:, [0, 2]] * 10.0).astype(np.int64)
-        .reshape(-1).tolist(),
+        "root": np.round(geometry.root_track(P, markers=markers)[frames][:, [0, 2]] * 10.0)
+        .astype(np.int64)
+        .reshape(-1)
+        .tolist(),
         "method": ex.key_name,
         "contacts": _contacts_data(ex),
     }
@@ -96,5 +98,10 @@ def _contacts_data(ex) -> dict:
 
     c = clip_contacts(ex.clip)
     spans = c.spans()
-    return {"joints": list(c.names), "spans": [[list(s) for s in spans[n]] for n in c.names],
-            "apexes": [int(a) for a in c.apexes], "holds": [list(h) for h in c.holds], "note": c.note}
+    return {
+        "joints": list(c.names),
+        "spans": [[list(s) for s in spans[n]] for n in c.names],
+        "apexes": [int(a) for a in c.apexes],
+        "holds": [list(h) for h in c.holds],
+        "note": c.note,
+    }

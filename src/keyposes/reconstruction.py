@@ -30,8 +30,17 @@ from keyposes.kinematics import _world_block, local_quaternions, local_translati
 from keyposes.motion import ROTATION_CHANNELS, Motion, Skeleton
 from keyposes.rotations import euler_to_quat, nlerp, quat_to_euler, slerp
 
-__all__ = ["MODES", "QUATERNION_MODES", "check_keys", "describe_mode", "interpolate", "slerp_interpolate",
-           "nlerp_interpolate", "reconstruct", "rebuilt_positions"]
+__all__ = [
+    "MODES",
+    "QUATERNION_MODES",
+    "check_keys",
+    "describe_mode",
+    "interpolate",
+    "slerp_interpolate",
+    "nlerp_interpolate",
+    "reconstruct",
+    "rebuilt_positions",
+]
 
 #: Every rebuild: ``"linear"`` and ``"euler"`` are the same (channels interpolated linearly).
 MODES = ("linear", "slerp", "nlerp", "euler")

@@ -85,7 +85,7 @@ def detect_reference_frame(values, skeleton) -> int | None:
     starts = skeleton.channel_offsets()
     root_cols = None
     for j in range(skeleton.n_joints):
-        cols = np.arange(starts[j], starts[j + 1])[rot[starts[j]:starts[j + 1]]]
+        cols = np.arange(starts[j], starts[j + 1])[rot[starts[j] : starts[j + 1]]]
         if cols.size:
             root_cols = cols
             break
@@ -144,8 +144,11 @@ def position_channel_reading(skeleton: Skeleton, values) -> dict | None:
     """
     values = np.asarray(values, dtype=np.float64)
     starts = skeleton.channel_offsets()
-    joints = [j for j in range(skeleton.n_joints)
-              if skeleton.parents[j] >= 0 and any(c in POSITION_CHANNELS for c in skeleton.channels[j])]
+    joints = [
+        j
+        for j in range(skeleton.n_joints)
+        if skeleton.parents[j] >= 0 and any(c in POSITION_CHANNELS for c in skeleton.channels[j])
+    ]
     if not joints or values.shape[0] == 0:
         return None
     rows = values[np.unique(np.linspace(0, values.shape[0] - 1, min(values.shape[0], READING_SAMPLE)).astype(int))]
@@ -163,8 +166,10 @@ def position_channel_reading(skeleton: Skeleton, values) -> dict | None:
                     additive[:, k, axis] += rows[:, starts[j] + i]
         rest = np.linalg.norm(offsets, axis=1)
         scale = float(rest.mean())
-        errors = {name: float(np.abs(np.linalg.norm(t, axis=2) - rest).mean() / scale) if scale > 0 else 0.0
-                  for name, t in (("absolute", absolute), ("additive", additive))}
+        errors = {
+            name: float(np.abs(np.linalg.norm(t, axis=2) - rest).mean() / scale) if scale > 0 else 0.0
+            for name, t in (("absolute", absolute), ("additive", additive))
+        }
     is_additive = errors["additive"] < errors["absolute"]
     # meta is printed as JSON, which has no nan or inf
     json_errors = {k: (v if np.isfinite(v) else None) for k, v in errors.items()}

@@ -39,8 +39,10 @@ __all__ = ["render_report", "write_report", "ordinal", "DEFAULT_PRIMARY", "MAX_P
 DEFAULT_PRIMARY = ("curves:tsne", "curves")
 """Which result of a comparison the summary, figures and player show, in order of preference."""
 
-P99_DEFINITION = ("pos. p99: the 99th percentile of the distance between original and rebuilt positions over "
-                  "every joint (marker) in every frame used")
+P99_DEFINITION = (
+    "pos. p99: the 99th percentile of the distance between original and rebuilt positions over "
+    "every joint (marker) in every frame used"
+)
 """The one definition of the position p99 (``Errors.position_p99_cm``), stated beside every
 table and figure that shows it."""
 
@@ -57,8 +59,10 @@ def ordinal(n: int) -> str:
     return f"{n}{suffix}"
 
 
-CSP = ("default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
-       "script-src 'unsafe-inline'; base-uri 'none'; form-action 'none'")
+CSP = (
+    "default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
+    "script-src 'unsafe-inline'; base-uri 'none'; form-action 'none'"
+)
 
 
 # --------------------------------------------------------------------------- escaping
@@ -77,8 +81,13 @@ def script_json(obj) -> str:
     ``JSON.parse`` reads them back unchanged. Non-finite floats become ``null``.
     """
     text = json.dumps(_finite(obj), ensure_ascii=True, separators=(",", ":"), allow_nan=False)
-    return (text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
-            .replace("\u2028", "\\u2028").replace("\u2029", "\\u2029"))
+    return (
+        text.replace("<", "\\u003c")
+        .replace(">", "\\u003e")
+        .replace("&", "\\u0026")
+        .replace("\u2028", "\\u2028")
+        .replace("\u2029", "\\u2029")
+    )
 
 
 def _finite(obj):
@@ -190,27 +199,54 @@ def _figures(clip: _Clip, *, max_poses: int):
     point = "marker" if ex.result.format == "c3d" else "joint"
     if ex.Y is not None or ex.curves is not None:
         ax = plot.plot_curves(ex)
-        out.append(("Characteristic curves", "The smoothed embedded coordinates over time (faint: unsmoothed); "
-                    "red dots mark the key frames on each curve (the paper's Figures 2-10).", _png_data_uri(ax.figure)))
+        out.append(
+            (
+                "Characteristic curves",
+                "The smoothed embedded coordinates over time (faint: unsmoothed); "
+                "red dots mark the key frames on each curve (the paper's Figures 2-10).",
+                _png_data_uri(ax.figure),
+            )
+        )
         ax = plot.plot_manifold(ex)
-        out.append(("Manifold", "The 3-D embedded trajectory coloured by frame; red dots are the key frames "
-                    "(Figures 11-19).", _png_data_uri(ax.figure)))
+        out.append(
+            (
+                "Manifold",
+                "The 3-D embedded trajectory coloured by frame; red dots are the key frames (Figures 11-19).",
+                _png_data_uri(ax.figure),
+            )
+        )
     if ex.clip.positions_known:
         ax = plot.plot_poses(ex, max_poses=max_poses)
         n_keys = len(ex.keys)
-        shown = (f"all {n_keys} keys" if n_keys <= max_poses else
-                 f"{max_poses} of the {n_keys} keys, spread evenly over the whole clip (choose how many with "
-                 "--max-poses)")
+        shown = (
+            f"all {n_keys} keys"
+            if n_keys <= max_poses
+            else f"{max_poses} of the {n_keys} keys, spread evenly over the whole clip (choose how many with "
+            "--max-poses)"
+        )
         what = "Stick figures" if ex.parents is not None else "The markers"
-        out.append(("Key poses", f"{what} of {shown} in a fixed camera, spaced along the root path "
-                    "(Figures 20-23).", _png_data_uri(ax.figure)))
+        out.append(
+            (
+                "Key poses",
+                f"{what} of {shown} in a fixed camera, spaced along the root path (Figures 20-23).",
+                _png_data_uri(ax.figure),
+            )
+        )
     fig = plot.plot_errors(ex, clip.comparison)
-    out.append(("Rebuild error", "Per-frame error of the rebuilt clip: channels rebuilt by linear interpolation "
-                f"between keys (the paper's), {point} positions (cm, mean over the {point}s of each frame) by "
-                f"{_rebuild_words(ex)}; the title's p99 is the one of the tables ({P99_DEFINITION})"
-                + ("; bottom: the paper's MAE against the number of keys for every method, the optimum dashed."
-                   if clip.comparison else "."),
-                _png_data_uri(fig)))
+    out.append(
+        (
+            "Rebuild error",
+            "Per-frame error of the rebuilt clip: channels rebuilt by linear interpolation "
+            f"between keys (the paper's), {point} positions (cm, mean over the {point}s of each frame) by "
+            f"{_rebuild_words(ex)}; the title's p99 is the one of the tables ({P99_DEFINITION})"
+            + (
+                "; bottom: the paper's MAE against the number of keys for every method, the optimum dashed."
+                if clip.comparison
+                else "."
+            ),
+            _png_data_uri(fig),
+        )
+    )
     return out
 
 
@@ -220,31 +256,51 @@ def _dataset_figures(clips):
     items = [c.comparison if c.comparison is not None else c.ex for c in clips]
     out = []
     ax = plot.plot_compression(items)
-    out.append(("Compression ratio", "Key frames as a share of the frames used, by clip and method (Figure 24).",
-                _png_data_uri(ax.figure)))
+    out.append(
+        (
+            "Compression ratio",
+            "Key frames as a share of the frames used, by clip and method (Figure 24).",
+            _png_data_uri(ax.figure),
+        )
+    )
     if any(c.comparison is not None for c in clips):
         fig = plot.plot_mae(items)
-        out.append(("Mean absolute error by method", "The paper's MAE of the rebuilt clip for each method, "
-                    "one panel per clip (Figure 25).", _png_data_uri(fig)))
+        out.append(
+            (
+                "Mean absolute error by method",
+                "The paper's MAE of the rebuilt clip for each method, one panel per clip (Figure 25).",
+                _png_data_uri(fig),
+            )
+        )
     return out
 
 
 def _figure_html(title, caption, uri):
-    return (f'<figure><img src="{uri}" alt="{_h(title)}" loading="eager">'
-            f"<figcaption><strong>{_h(title)}.</strong> {_h(caption)}</figcaption></figure>")
+    return (
+        f'<figure><img src="{uri}" alt="{_h(title)}" loading="eager">'
+        f"<figcaption><strong>{_h(title)}.</strong> {_h(caption)}</figcaption></figure>"
+    )
 
 
 # --------------------------------------------------------------------------- sections
 
 
 _SUMMARY_COLS = (
-    ("clip", "clip", None), ("method", "method", None), ("n_frames_used", "frames", "{:.0f}"),
+    ("clip", "clip", None),
+    ("method", "method", None),
+    ("n_frames_used", "frames", "{:.0f}"),
     ("n_keys", "keys", "{:.0f}"),
-    ("ratio_pct", "ratio (%)", "{:.2f}"), ("mae", "MAE", "{:.4g}"), ("position_mean_cm", "pos. mean (cm)", "{:.3g}"),
-    ("position_p99_cm", "pos. p99 (cm)", "{:.3g}"), ("position_max_cm", "pos. max (cm)", "{:.3g}"),
-    ("position_max_frame", "worst frame", "{:.0f}"), ("position_max_joint", "worst joint", None),
-    ("skate_cm", "skate (cm/frame)", "{:.3g}"), ("stance_drift_max_cm", "stance drift (cm)", "{:.3g}"),
-    ("skating_ratio", "skating ratio", "{:.3f}"), ("skating_ratio_original", "skating ratio, original", "{:.3f}"),
+    ("ratio_pct", "ratio (%)", "{:.2f}"),
+    ("mae", "MAE", "{:.4g}"),
+    ("position_mean_cm", "pos. mean (cm)", "{:.3g}"),
+    ("position_p99_cm", "pos. p99 (cm)", "{:.3g}"),
+    ("position_max_cm", "pos. max (cm)", "{:.3g}"),
+    ("position_max_frame", "worst frame", "{:.0f}"),
+    ("position_max_joint", "worst joint", None),
+    ("skate_cm", "skate (cm/frame)", "{:.3g}"),
+    ("stance_drift_max_cm", "stance drift (cm)", "{:.3g}"),
+    ("skating_ratio", "skating ratio", "{:.3f}"),
+    ("skating_ratio_original", "skating ratio, original", "{:.3f}"),
     ("seconds", "time (s)", "{:.2f}"),
 )
 
@@ -264,15 +320,18 @@ def _table(rows, cols, *, link=None, mark=None):
             else:
                 cells.append(f"<td>{_h(v) if v is not None else '-'}</td>")
         body.append(f'<tr class="{cls}" data-clip="{_h(row["clip"])}">' + "".join(cells) + "</tr>")
-    return (f'<div class="table-wrap"><table><thead><tr>{head}</tr></thead>'
-            f'<tbody>{"".join(body)}</tbody></table></div>')
+    return f'<div class="table-wrap"><table><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table></div>'
 
 
 def _summary_section(clips, ids):
     rows = sorted((_row(c, c.ex, c.primary_name) for c in clips), key=_sort_key_worst)
     link = {c.name: ids[i] for i, c in enumerate(clips)}
-    table = _table(rows, _SUMMARY_COLS, link=lambda r: link.get(r["clip"], ""),
-                   mark=lambda i, r: "worst summary-row" if i == 0 and len(rows) > 1 else "summary-row")
+    table = _table(
+        rows,
+        _SUMMARY_COLS,
+        link=lambda r: link.get(r["clip"], ""),
+        mark=lambda i, r: "worst summary-row" if i == 0 and len(rows) > 1 else "summary-row",
+    )
     n_frames = sum(r["n_frames_used"] for r in rows)
     n_keys = sum(r["n_keys"] for r in rows)
     # every joint in every frame of every clip: the tables' definition of p99, over the data set
@@ -302,12 +361,20 @@ def _summary_section(clips, ids):
 
 
 _METHOD_COLS = (
-    ("method", "method", None), ("n_keys", "keys", "{:.0f}"), ("ratio_pct", "ratio (%)", "{:.2f}"),
-    ("mae", "MAE", "{:.4g}"), ("rmse", "RMSE", "{:.4g}"), ("position_mean_cm", "pos. mean (cm)", "{:.3g}"),
-    ("position_p99_cm", "pos. p99 (cm)", "{:.3g}"), ("position_max_cm", "pos. max (cm)", "{:.3g}"),
-    ("position_max_frame", "worst frame", "{:.0f}"), ("position_max_joint", "worst joint", None),
-    ("skate_cm", "skate (cm/frame)", "{:.3g}"), ("stance_drift_max_cm", "stance drift (cm)", "{:.3g}"),
-    ("skating_ratio", "skating ratio", "{:.3f}"), ("skating_ratio_original", "skating ratio, original", "{:.3f}"),
+    ("method", "method", None),
+    ("n_keys", "keys", "{:.0f}"),
+    ("ratio_pct", "ratio (%)", "{:.2f}"),
+    ("mae", "MAE", "{:.4g}"),
+    ("rmse", "RMSE", "{:.4g}"),
+    ("position_mean_cm", "pos. mean (cm)", "{:.3g}"),
+    ("position_p99_cm", "pos. p99 (cm)", "{:.3g}"),
+    ("position_max_cm", "pos. max (cm)", "{:.3g}"),
+    ("position_max_frame", "worst frame", "{:.0f}"),
+    ("position_max_joint", "worst joint", None),
+    ("skate_cm", "skate (cm/frame)", "{:.3g}"),
+    ("stance_drift_max_cm", "stance drift (cm)", "{:.3g}"),
+    ("skating_ratio", "skating ratio", "{:.3f}"),
+    ("skating_ratio_original", "skating ratio, original", "{:.3f}"),
     ("seconds", "time (s)", "{:.2f}"),
 )
 
@@ -352,17 +419,22 @@ def _clip_section(i, clip, sid, *, figures, max_player_frames, max_poses):
     )
     if clip.comparison is not None:
         rows = [_row(clip, r, name) for name, r in clip.results.items()]
+
         def by_mae(r):
             return float("inf") if r["mae"] is None or not math.isfinite(float(r["mae"])) else float(r["mae"])
 
         rows.sort(key=by_mae)
         parts.append("<h3>Methods at the same budget</h3>")
         parts.append(_table(rows, _METHOD_COLS, mark=lambda j, r: "best" if j == 0 else ""))
-        parts.append(f'<p class="muted">Sorted by MAE, best first. {_h(P99_DEFINITION)}; max over the same, '
-                     "with its frame (file numbering).</p>")
+        parts.append(
+            f'<p class="muted">Sorted by MAE, best first. {_h(P99_DEFINITION)}; max over the same, '
+            "with its frame (file numbering).</p>"
+        )
     if not ex.clip.positions_known:  # no bone lengths (AMASS without a body model): no player, no poses
-        parts.append(f'<p class="muted no-positions">{_h(NO_POSITIONS)}: the player and the key poses figure '
-                     "are left out, and the position columns are blank.</p>")
+        parts.append(
+            f'<p class="muted no-positions">{_h(NO_POSITIONS)}: the player and the key poses figure '
+            "are left out, and the position columns are blank.</p>"
+        )
         if figures:
             parts.append("<h3>Figures</h3>")
             parts.extend(_figure_html(*f) for f in _figures(clip, max_poses=max_poses))
@@ -372,15 +444,17 @@ def _clip_section(i, clip, sid, *, figures, max_player_frames, max_poses):
     json_id = f"kp-data-{i}"
     parts.append("<h3>Player</h3>")
     step = int(data["step"])
-    note = (f" Subsampled for the player to every {ordinal(step)} frame plus every key frame "
-            f"({len(data['frames'])} of {len(ex.position_error)} frames), so the arrow keys step {step} frames "
-            "(less next to a key); the figures and tables use all frames."
-            if step > 1 else " The arrow keys step one frame.")
+    note = (
+        f" Subsampled for the player to every {ordinal(step)} frame plus every key frame "
+        f"({len(data['frames'])} of {len(ex.position_error)} frames), so the arrow keys step {step} frames "
+        "(less next to a key); the figures and tables use all frames."
+        if step > 1
+        else " The arrow keys step one frame."
+    )
     parts.append(
         '<p class="muted">Original (dark) and rebuilt from the keys (orange), overlaid, camera following the root. '
         "Click a red mark on the timeline to jump to that key frame. Under it, one lane per foot joint: the "
-        "frames the original has it planted (docs/contacts.md), then the jump apexes and the holds." + _h(note)
-        + "</p>"
+        "frames the original has it planted (docs/contacts.md), then the jump apexes and the holds." + _h(note) + "</p>"
     )
     parts.append(_player_html(f"player-{i}", json_id, ex))
     parts.append(f'<script type="application/json" id="{json_id}">{script_json(data)}</script>')
@@ -406,9 +480,18 @@ def _asset(name: str) -> str:
 # --------------------------------------------------------------------------- public
 
 
-def render_report(items, *, settings: dict, versions: dict, title="keyposes report", figures=True,
-                  max_player_frames=MAX_PLAYER_FRAMES, primary=DEFAULT_PRIMARY, generated=None,
-                  max_poses: int | None = None) -> str:
+def render_report(
+    items,
+    *,
+    settings: dict,
+    versions: dict,
+    title="keyposes report",
+    figures=True,
+    max_player_frames=MAX_PLAYER_FRAMES,
+    primary=DEFAULT_PRIMARY,
+    generated=None,
+    max_poses: int | None = None,
+) -> str:
     """The whole report as one HTML string.
 
     Parameters
@@ -464,7 +547,7 @@ def render_report(items, *, settings: dict, versions: dict, title="keyposes repo
     generated = generated or _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     toc = " ".join(f'<a href="#{sid}">{_h(c.name)}</a>' for sid, c in zip(ids, clips, strict=False))
     body = [
-        f"<header><h1>{_h(title)}</h1><p class=\"meta\">{len(clips)} clip(s) &middot; generated {_h(generated)}"
+        f'<header><h1>{_h(title)}</h1><p class="meta">{len(clips)} clip(s) &middot; generated {_h(generated)}'
         f" &middot; keyposes {_h((versions or {}).get('keyposes', '?'))}</p>"
         f'<nav class="toc">clips: {toc} <a href="#settings">settings and versions</a></nav></header>',
         _summary_section(clips, ids),
@@ -475,14 +558,17 @@ def render_report(items, *, settings: dict, versions: dict, title="keyposes repo
         body.extend(_figure_html(*f) for f in _dataset_figures(clips))
         body.append("</section>")
     for i, (clip, sid) in enumerate(zip(clips, ids, strict=False)):
-        body.append(_clip_section(i, clip, sid, figures=figures, max_player_frames=max_player_frames,
-                                  max_poses=max_poses))
+        body.append(
+            _clip_section(i, clip, sid, figures=figures, max_player_frames=max_player_frames, max_poses=max_poses)
+        )
     body.append(f'<section id="settings"><h2>Settings</h2>{_kv(settings)}<h2>Versions</h2>{_kv(versions)}</section>')
     if any("cmu" in c.source.lower() for c in clips):
-        body.append('<footer><p class="muted">CMU clips: "The data used in this project was obtained from '
-                    'mocap.cs.cmu.edu. The database was created with funding from NSF EIA-0196217."</p></footer>')
+        body.append(
+            '<footer><p class="muted">CMU clips: "The data used in this project was obtained from '
+            'mocap.cs.cmu.edu. The database was created with funding from NSF EIA-0196217."</p></footer>'
+        )
     return (
-        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
         f'<meta http-equiv="Content-Security-Policy" content="{CSP}">\n'
         '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
         f"<title>{_h(title)}</title>\n<style>\n{_asset('report.css')}\n</style>\n</head>\n<body>\n"
@@ -514,4 +600,3 @@ def write_report(items, path, *, settings: dict, versions: dict, **options) -> P
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, text)
     return path
-

@@ -28,21 +28,59 @@ __all__ = ["BATCH_COLUMNS", "COMPARE_COLUMNS", "TABLE_COLUMNS", "Errors", "Extra
 
 #: Columns of the comparison table and CSV (after source and method).
 TABLE_COLUMNS = (
-    "n_keys", "stored_floats", "compression_ratio", "mae", "rmse", "max_abs",
-    "position_mean_cm", "position_p99_cm", "position_max_cm",
-    "skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original", "seconds",
+    "n_keys",
+    "stored_floats",
+    "compression_ratio",
+    "mae",
+    "rmse",
+    "max_abs",
+    "position_mean_cm",
+    "position_p99_cm",
+    "position_max_cm",
+    "skate_cm",
+    "stance_drift_max_cm",
+    "skating_ratio",
+    "skating_ratio_original",
+    "seconds",
 )
 #: One method's entry in a comparison record (``keyposes compare --json``).
 COMPARE_COLUMNS = (
-    "keys", "n_keys", "stored_floats", "compression_ratio", "mae", "rmse", "max_abs", "position_mean_cm",
-    "position_p99_cm", "position_max_cm", "position_max_frame", "position_max_joint",
-    "skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original", "seconds",
+    "keys",
+    "n_keys",
+    "stored_floats",
+    "compression_ratio",
+    "mae",
+    "rmse",
+    "max_abs",
+    "position_mean_cm",
+    "position_p99_cm",
+    "position_max_cm",
+    "position_max_frame",
+    "position_max_joint",
+    "skate_cm",
+    "stance_drift_max_cm",
+    "skating_ratio",
+    "skating_ratio_original",
+    "seconds",
 )
 #: One clip's row in a batch summary (``summary.json`` and ``summary.csv``).
 BATCH_COLUMNS = (
-    "source", "n_frames_used", "n_keys", "stored_floats", "compression_ratio", "mae", "position_mean_cm",
-    "position_p99_cm", "position_max_cm", "position_max_frame", "position_max_joint",
-    "skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original", "seconds",
+    "source",
+    "n_frames_used",
+    "n_keys",
+    "stored_floats",
+    "compression_ratio",
+    "mae",
+    "position_mean_cm",
+    "position_p99_cm",
+    "position_max_cm",
+    "position_max_frame",
+    "position_max_joint",
+    "skate_cm",
+    "stance_drift_max_cm",
+    "skating_ratio",
+    "skating_ratio_original",
+    "seconds",
 )
 
 
@@ -99,12 +137,20 @@ class Errors:
 
     #: The unit of each value.
     UNITS: ClassVar[dict[str, str]] = {
-        "mae": "degrees / file units", "rmse": "degrees / file units", "max_abs": "degrees / file units",
-        "max_abs_frame": "file frame", "max_abs_channel": "channel",
-        "position_mean_cm": "cm", "position_p99_cm": "cm", "position_max_cm": "cm",
-        "position_max_frame": "file frame", "position_max_joint": "joint",
-        "skate_cm": "cm per frame", "stance_drift_max_cm": "cm",
-        "skating_ratio": "fraction of frame pairs", "skating_ratio_original": "fraction of frame pairs",
+        "mae": "degrees / file units",
+        "rmse": "degrees / file units",
+        "max_abs": "degrees / file units",
+        "max_abs_frame": "file frame",
+        "max_abs_channel": "channel",
+        "position_mean_cm": "cm",
+        "position_p99_cm": "cm",
+        "position_max_cm": "cm",
+        "position_max_frame": "file frame",
+        "position_max_joint": "joint",
+        "skate_cm": "cm per frame",
+        "stance_drift_max_cm": "cm",
+        "skating_ratio": "fraction of frame pairs",
+        "skating_ratio_original": "fraction of frame pairs",
     }
 
     @classmethod
@@ -115,9 +161,13 @@ class Errors:
         if isinstance(channel, (int, np.integer)):
             channel = channel_names[int(channel)]
         return cls(
-            mae=e["mae"], rmse=e["rmse"], max_abs=e["max_abs"],
-            max_abs_frame=int(e["max_abs_frame"]) + clip.start, max_abs_channel=str(channel),
-            position_mean_cm=e["position_mean_cm"], position_p99_cm=e["position_p99_cm"],
+            mae=e["mae"],
+            rmse=e["rmse"],
+            max_abs=e["max_abs"],
+            max_abs_frame=int(e["max_abs_frame"]) + clip.start,
+            max_abs_channel=str(channel),
+            position_mean_cm=e["position_mean_cm"],
+            position_p99_cm=e["position_p99_cm"],
             position_max_cm=e["position_max_cm"],
             position_max_frame=None if e["position_max_frame"] is None else int(e["position_max_frame"]) + clip.start,
             position_max_joint=None if e["position_max_joint"] is None else str(e["position_max_joint"]),
@@ -260,8 +310,12 @@ class Result:
         s, b = self.settings, self.settings.budget
         counted = b.n_keys is not None or b.key_rate is not None
         params: dict[str, Any] = {
-            "budget": {"n_keys": self.n_keys if counted else None, "key_rate": b.key_rate,
-                       "max_error": b.max_error, "error_measure": b.measure},
+            "budget": {
+                "n_keys": self.n_keys if counted else None,
+                "key_rate": b.key_rate,
+                "max_error": b.max_error,
+                "error_measure": b.measure,
+            },
             "rebuild": s.rebuild,
             "keep_reference_frame": s.keep_reference_frame,
             "selector": Options(s.selector_options).to_dict(),
@@ -313,34 +367,63 @@ class Result:
         params = d.get("params", {})
         emb = params.get("embedding")
         return cls(
-            source=d["source"], format=d["format"], n_frames=d["n_frames"],
-            frames_used=tuple(d["frames_used"]), reference_frame=d["reference_frame"], fps=d["fps"],
-            method=d["method"], embedding=d["embedding"], keys=tuple(d["keys"]),
-            errors=Errors(**d["errors"]), settings=Settings.from_dict(d["settings"]),
-            length_unit=d["length_unit"], cm_per_unit=d["cm_per_unit"], seconds=d["seconds"],
-            embedding_params=emb, embedding_seconds=params.get("embedding_seconds") if emb is not None else None,
-            joint_budgets=params.get("joint_budgets"), values_per_key=d.get("values_per_key"),
+            source=d["source"],
+            format=d["format"],
+            n_frames=d["n_frames"],
+            frames_used=tuple(d["frames_used"]),
+            reference_frame=d["reference_frame"],
+            fps=d["fps"],
+            method=d["method"],
+            embedding=d["embedding"],
+            keys=tuple(d["keys"]),
+            errors=Errors(**d["errors"]),
+            settings=Settings.from_dict(d["settings"]),
+            length_unit=d["length_unit"],
+            cm_per_unit=d["cm_per_unit"],
+            seconds=d["seconds"],
+            embedding_params=emb,
+            embedding_seconds=params.get("embedding_seconds") if emb is not None else None,
+            joint_budgets=params.get("joint_budgets"),
+            values_per_key=d.get("values_per_key"),
             markers_never_seen=tuple(d.get("markers_never_seen", ())),
         )
 
     @classmethod
-    def of(cls, motion: Motion, clip: Clip, keys: NDArray[np.int64], ev: Evaluation, settings: Settings, *,
-           seconds: float, embedding_seconds: float | None = None) -> Result:
+    def of(
+        cls,
+        motion: Motion,
+        clip: Clip,
+        keys: NDArray[np.int64],
+        ev: Evaluation,
+        settings: Settings,
+        *,
+        seconds: float,
+        embedding_seconds: float | None = None,
+    ) -> Result:
         """The result of ``keys`` (clip rows) on ``clip`` of ``motion``."""
         embeds = settings.embeds
         channel_names = motion.channel_names
         if clip.unseen:  # the clip's columns are the seen markers' only
             channel_names = tuple(f"{m}.{axis}" for m in clip.joint_names for axis in "XYZ")
         return cls(
-            source=motion.source, format=motion.format, n_frames=motion.n_frames,
-            frames_used=(clip.start, clip.start + clip.n_frames - 1), reference_frame=motion.reference_frame,
-            fps=motion.fps, method=settings.method, embedding=settings.embedding if embeds else None,
+            source=motion.source,
+            format=motion.format,
+            n_frames=motion.n_frames,
+            frames_used=(clip.start, clip.start + clip.n_frames - 1),
+            reference_frame=motion.reference_frame,
+            fps=motion.fps,
+            method=settings.method,
+            embedding=settings.embedding if embeds else None,
             keys=tuple(int(k) + clip.start for k in keys),
-            errors=Errors.from_evaluation(ev, clip, channel_names), settings=settings,
-            length_unit=motion.length_unit, cm_per_unit=motion.cm_per_unit, seconds=seconds,
+            errors=Errors.from_evaluation(ev, clip, channel_names),
+            settings=settings,
+            length_unit=motion.length_unit,
+            cm_per_unit=motion.cm_per_unit,
+            seconds=seconds,
             embedding_params=settings.embedding_params() if embeds else None,
             embedding_seconds=embedding_seconds if embeds else None,
-            joint_budgets=joint_budgets(clip, settings), values_per_key=int(motion.values.shape[1]),
+            joint_budgets=joint_budgets(clip, settings),
+            values_per_key=int(motion.values.shape[1]),
             markers_never_seen=clip.unseen,
         )
 

@@ -145,9 +145,15 @@ def quat_to_matrix(q) -> np.ndarray:
     wx, wy, wz = w * x, w * y, w * z
     m = np.stack(
         [
-            1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
-            2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
-            2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy),
+            1 - 2 * (yy + zz),
+            2 * (xy - wz),
+            2 * (xz + wy),
+            2 * (xy + wz),
+            1 - 2 * (xx + zz),
+            2 * (yz - wx),
+            2 * (xz - wy),
+            2 * (yz + wx),
+            1 - 2 * (xx + yy),
         ],
         axis=-1,
     )
@@ -493,6 +499,7 @@ def euler_filter(angles) -> np.ndarray:
         return a
     alt = euler_alternative(a)
     switch = _turn_distance(alt[1:], a[:-1]) < _turn_distance(a[1:], a[:-1])
-    use_alt = np.concatenate([np.zeros((1,) + switch.shape[1:], dtype=bool),
-                              np.cumsum(switch, axis=0) % 2 == 1], axis=0)
+    use_alt = np.concatenate(
+        [np.zeros((1,) + switch.shape[1:], dtype=bool), np.cumsum(switch, axis=0) % 2 == 1], axis=0
+    )
     return unwrap_degrees(np.where(use_alt[..., None], alt, a))

@@ -192,8 +192,13 @@ def detect_length_unit_detail(skeleton) -> UnitDetection:
     height = extent * cm
     low_h, high_h = HUMAN_HEIGHT_CM
     return UnitDetection(
-        name, cm, "detected", "high" if low_h <= height <= high_h else "low",
-        extent=extent, height_cm=height, margin=margin,
+        name,
+        cm,
+        "detected",
+        "high" if low_h <= height <= high_h else "low",
+        extent=extent,
+        height_cm=height,
+        margin=margin,
     )
 
 
@@ -250,5 +255,7 @@ def resolve_length_unit_detail(length_unit=None, *, skeleton=None, path=None) ->
             if math.isclose(cm, value, rel_tol=1e-9):
                 return UnitDetection(name, value, "given", "high")
         return UnitDetection("custom", cm, "given", "high")
-    raise ValueError(f"length_unit must be a unit name or a number of cm per unit, got {length_unit!r}"
-                     + (f" (reading {path})" if path else ""))
+    raise ValueError(
+        f"length_unit must be a unit name or a number of cm per unit, got {length_unit!r}"
+        + (f" (reading {path})" if path else "")
+    )

@@ -87,8 +87,15 @@ def comparable(records: dict[str, dict]) -> dict[str, dict]:
 
 def test_find_inputs_lists_every_path_passed_over_with_its_reason(hostile):
     found = find_inputs([hostile])
-    assert {p.name for p in found.files} == {"walk.bvh", "walk_short.bvh", "other.bvh", "broken.bvh", "junk.bvh",
-                                             "empty.bvh", *FAULTS}
+    assert {p.name for p in found.files} == {
+        "walk.bvh",
+        "walk_short.bvh",
+        "other.bvh",
+        "broken.bvh",
+        "junk.bvh",
+        "empty.bvh",
+        *FAULTS,
+    }
     reasons = {Path(s.path).name: s.reason for s in found.skipped}
     assert reasons == {
         "dangling.bvh": "a dangling symlink",
@@ -107,8 +114,15 @@ def test_a_batch_over_every_kind_of_broken_file_finishes_and_reports_each(hostil
     s = run.summary
     assert s["status"] == "complete" and not run.interrupted
     kinds = {Path(f["source"]).name: f["exit_kind"] for f in s["failed"]}
-    assert kinds == {"broken.bvh": "format-error", "junk.bvh": "format-error", "empty.bvh": "format-error",
-                     "crash.bvh": "signal", "quits.bvh": "exit", "raises.bvh": "exception", "hangs.bvh": "timeout"}
+    assert kinds == {
+        "broken.bvh": "format-error",
+        "junk.bvh": "format-error",
+        "empty.bvh": "format-error",
+        "crash.bvh": "signal",
+        "quits.bvh": "exit",
+        "raises.bvh": "exception",
+        "hangs.bvh": "timeout",
+    }
     errors = {Path(f["source"]).name: f["error"] for f in s["failed"]}
     assert "SIGSEGV" in errors["crash.bvh"] and "code 3" in errors["quits.bvh"]
     assert "junk.bvh" in errors["junk.bvh"] and "injected fault" in errors["raises.bvh"]
@@ -118,8 +132,9 @@ def test_a_batch_over_every_kind_of_broken_file_finishes_and_reports_each(hostil
         assert Result.from_json(rec).settings == SETTINGS and len(rec["keys"]) == 8
     assert not list(out.rglob("crash.keys.json")), "a failed clip has no record"
     rows = ledger(out)
-    assert set(rows) == {p.name for p in find_inputs([hostile]).files} | {Path(k.path).name for k in
-                                                                         find_inputs([hostile]).skipped}
+    assert set(rows) == {p.name for p in find_inputs([hostile]).files} | {
+        Path(k.path).name for k in find_inputs([hostile]).skipped
+    }
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["n_failed"] == 7
     assert (out / "summary.csv").read_text().count("\n") == 1 + 3
@@ -129,8 +144,21 @@ def test_the_cli_exits_1_and_lists_each_failure_and_skip(hostile, tmp_path, monk
     monkeypatch.setenv(FAULTS_ENV, json.dumps({"crash.bvh": "segv", "quits.bvh": "exit"}))
     for name in ("raises.bvh", "hangs.bvh"):
         (hostile / name).unlink()
-    code = main(["batch", str(hostile), "--out", str(tmp_path / "out"), "--method", "uniform", "--keys", "8",
-                 "--jobs", "2", "--quiet"])
+    code = main(
+        [
+            "batch",
+            str(hostile),
+            "--out",
+            str(tmp_path / "out"),
+            "--method",
+            "uniform",
+            "--keys",
+            "8",
+            "--jobs",
+            "2",
+            "--quiet",
+        ]
+    )
     out = capsys.readouterr().out
     assert code == 1
     assert "failed (signal): " in out and "worker killed by SIGSEGV" in out
@@ -156,8 +184,9 @@ def test_serial_processes_and_dask_give_identical_records(hostile, tmp_path, mon
     assert sum(r["status"] == "ok" for r in first.values()) == 3
     for label, r in records.items():
         assert r == first, label
-    in_process = comparable(ledger(run_batch([good_only(hostile, tmp_path)], SETTINGS, tmp_path / "serial",
-                                             in_process=True).out_dir))
+    in_process = comparable(
+        ledger(run_batch([good_only(hostile, tmp_path)], SETTINGS, tmp_path / "serial", in_process=True).out_dir)
+    )
     assert {k: v for k, v in first.items() if v["status"] == "ok"} == in_process
 
 
@@ -199,8 +228,13 @@ def _alive(pid: int) -> bool:
 
 def _batch_process(args, faults, tmp_path) -> subprocess.Popen:
     env = {**os.environ, FAULTS_ENV: json.dumps(faults), "PYTHONPATH": str(REPO / "src")}
-    return subprocess.Popen([sys.executable, "-m", "keyposes", "batch", *map(str, args)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "keyposes", "batch", *map(str, args)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _wait_for(condition, seconds: float = 120) -> None:
@@ -213,8 +247,11 @@ def _wait_for(condition, seconds: float = 120) -> None:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_kill_9_of_the_parent_leaves_no_worker(good, tmp_path):
-    proc = _batch_process([good, "--out", tmp_path / "out", "--method", "uniform", "--jobs", "2"],
-                          {"walk.bvh": "hang", "walk_short.bvh": "hang", "other.bvh": "hang"}, tmp_path)
+    proc = _batch_process(
+        [good, "--out", tmp_path / "out", "--method", "uniform", "--jobs", "2"],
+        {"walk.bvh": "hang", "walk_short.bvh": "hang", "other.bvh": "hang"},
+        tmp_path,
+    )
     try:
         _wait_for(lambda: len(_children(proc.pid)) >= 2)
         workers = _children(proc.pid)
@@ -254,8 +291,9 @@ def test_ctrl_c_stops_promptly_and_leaves_a_consistent_folder(good, tmp_path):
     for rec in out.rglob("*.keys.json"):
         json.loads(rec.read_text())  # every record there is whole
     # and --resume finishes the run
-    assert main(["batch", str(good), "--out", str(out), "--method", "uniform", "--keys", "8", "--resume",
-                 "--quiet"]) == 0
+    assert (
+        main(["batch", str(good), "--out", str(out), "--method", "uniform", "--keys", "8", "--resume", "--quiet"]) == 0
+    )
     again = json.loads((out / "summary.json").read_text())
     assert again["status"] == "complete" and again["n_done"] == 8 and again["n_resumed"] == summary["n_done"]
 
@@ -339,8 +377,10 @@ def test_settings_from_a_config_file_and_a_manifest_repeat_a_run(good, tmp_path,
 def test_progress_bar_only_when_asked_or_on_a_terminal(good, tmp_path, capsys):
     assert main(["batch", str(good), "--out", str(tmp_path / "a"), "--method", "uniform", "--keys", "8"]) == 0
     assert "3/3" not in capsys.readouterr().err  # stderr is not a terminal here
-    assert main(["batch", str(good), "--out", str(tmp_path / "b"), "--method", "uniform", "--keys", "8",
-                 "--progress"]) == 0
+    assert (
+        main(["batch", str(good), "--out", str(tmp_path / "b"), "--method", "uniform", "--keys", "8", "--progress"])
+        == 0
+    )
     err = capsys.readouterr().err
     assert "3/3" in err and "clip/s" in err and "done=3" in err
 
@@ -361,8 +401,10 @@ def test_clips_sharing_a_stem_keep_apart(tmp_path, sample_bvh):
     (src / "walk.BVH").write_bytes(sample_bvh.read_bytes())
     run_batch([src], SETTINGS, tmp_path / "out")
     # names are compared case-folded (on a disk that ignores case the two would be one file)
-    assert sorted(p.name for p in (tmp_path / "out").glob("*.keys.json")) == ["walk.BVH.keys.json",
-                                                                               "walk.bvh~2.keys.json"]
+    assert sorted(p.name for p in (tmp_path / "out").glob("*.keys.json")) == [
+        "walk.BVH.keys.json",
+        "walk.bvh~2.keys.json",
+    ]
 
 
 def test_batch_runs_each_clips_tsne_on_one_thread_unless_told():

@@ -10,8 +10,18 @@ import pytest
 from keyposes.cli import main
 
 INFO_FIELDS = {
-    "path", "format", "n_frames", "fps", "duration_s", "n_joints", "n_channels",
-    "rotation_orders", "length_unit", "cm_per_unit", "reference_frame", "n_markers",
+    "path",
+    "format",
+    "n_frames",
+    "fps",
+    "duration_s",
+    "n_joints",
+    "n_channels",
+    "rotation_orders",
+    "length_unit",
+    "cm_per_unit",
+    "reference_frame",
+    "n_markers",
 }
 
 
@@ -66,8 +76,22 @@ def test_extract_json_prints_only_json_and_writes_outputs(capsys, sample_bvh, tm
     code, out, err = run(capsys, "extract", sample_bvh, "--embedding", "pca", "--json", "--out", tmp_path, "--bvh")
     assert code == 0
     rec = json.loads(out)  # stdout is one JSON object and nothing else
-    for field in ("source", "n_frames", "frames_used", "fps", "method", "embedding", "features", "params",
-                  "random_state", "keys", "n_keys", "compression_ratio", "errors", "seconds"):
+    for field in (
+        "source",
+        "n_frames",
+        "frames_used",
+        "fps",
+        "method",
+        "embedding",
+        "features",
+        "params",
+        "random_state",
+        "keys",
+        "n_keys",
+        "compression_ratio",
+        "errors",
+        "seconds",
+    ):
         assert field in rec
     assert set(rec["errors"]) >= {"mae", "rmse", "max_abs", "max_abs_frame", "max_abs_channel"}
     saved = json.loads((tmp_path / "02_01_walk.keys.json").read_text())
@@ -134,8 +158,16 @@ def test_compare_json_and_csv(capsys, sample_bvh):
     (clip,) = json.loads(out)["clips"]
     assert set(clip["results"]) == {"curves:pca", "curves:isomap", "uniform", "optimal"}
     for r in clip["results"].values():
-        assert set(r) >= {"keys", "mae", "rmse", "max_abs", "position_mean_cm", "position_p99_cm",
-                          "position_max_cm", "seconds"}
+        assert set(r) >= {
+            "keys",
+            "mae",
+            "rmse",
+            "max_abs",
+            "position_mean_cm",
+            "position_p99_cm",
+            "position_max_cm",
+            "seconds",
+        }
         assert len(r["keys"]) == clip["n_keys"]
     code, out, _ = run(capsys, *argv, "--csv")
     rows = out.strip().splitlines()
@@ -178,8 +210,9 @@ def test_plot_writes_each_kind_of_figure(capsys, sample_bvh, tmp_path):
 
 def test_report_is_one_self_contained_file(capsys, sample_bvh, tmp_path):
     out = tmp_path / "report.html"
-    code, _, err = run(capsys, "report", sample_bvh, "-o", out, "--methods", "curves,uniform,optimal",
-                       "--embeddings", "pca", "--quiet")
+    code, _, err = run(
+        capsys, "report", sample_bvh, "-o", out, "--methods", "curves,uniform,optimal", "--embeddings", "pca", "--quiet"
+    )
     assert code == 0, err
     html = out.read_text()
     assert "02_01_walk" in html and "<canvas" in html
@@ -262,8 +295,9 @@ def test_options_of_one_method_are_refused_for_another(capsys, sample_bvh):
 def test_features_reach_the_selectors_that_rebuild_them(capsys, sample_bvh):
     keys = {}
     for features in ("channels", "positions"):
-        code, out, _ = run(capsys, "extract", sample_bvh, "--method", "greedy", "--keys", "12",
-                           "--features", features, "--json")
+        code, out, _ = run(
+            capsys, "extract", sample_bvh, "--method", "greedy", "--keys", "12", "--features", features, "--json"
+        )
         assert code == 0
         keys[features] = json.loads(out)["keys"]
     assert keys["channels"] != keys["positions"]

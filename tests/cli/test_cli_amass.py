@@ -45,15 +45,32 @@ def test_info_names_the_layout_and_where_the_bones_come_from(capsys, amass):
     assert code == 0 and rec["n_joints"] == 52 and rec["meta"]["body_model"] == str(model)
     code, out, _ = run(capsys, "info", root, "--json")  # a folder: the motions, not the shape.npz files
     assert code == 0 and sorted(r["path"].rsplit("/", 1)[1] for r in json.loads(out)) == [
-        "01_01_poses.npz", "01_02_poses.npz", "02_01_poses.npz", "02_02_poses.npz"]
+        "01_01_poses.npz",
+        "01_02_poses.npz",
+        "02_01_poses.npz",
+        "02_02_poses.npz",
+    ]
 
 
 def test_extract_with_a_body_model_reports_cm_and_writes_a_y_up_bvh(capsys, amass, tmp_path):
     root, model = amass
     clip = root / "01" / "01_01_poses.npz"
     out = tmp_path / "out"
-    code, stdout, err = run(capsys, "extract", clip, "--body-model", model, "--method", "optimal", "--keys", "8",
-                            "--out", out, "--bvh", "--json")
+    code, stdout, err = run(
+        capsys,
+        "extract",
+        clip,
+        "--body-model",
+        model,
+        "--method",
+        "optimal",
+        "--keys",
+        "8",
+        "--out",
+        out,
+        "--bvh",
+        "--json",
+    )
     assert code == 0, err
     rec = json.loads(stdout)
     assert rec["format"] == "amass" and rec["n_keys"] == 8 and rec["errors"]["position_max_cm"] > 0
@@ -69,8 +86,9 @@ def test_extract_without_a_body_model_says_so_in_one_line(capsys, amass):
     code, out, err = run(capsys, "extract", clip, "--features", "quaternions", "--method", "greedy", "--keys", "6")
     assert code == 0, err
     assert out.count(NO_POSITIONS) == 1
-    code, out, _ = run(capsys, "extract", clip, "--features", "quaternions", "--method", "greedy", "--keys", "6",
-                       "--json")
+    code, out, _ = run(
+        capsys, "extract", clip, "--features", "quaternions", "--method", "greedy", "--keys", "6", "--json"
+    )
     rec = json.loads(out)
     assert rec["errors"]["position_max_cm"] is None and rec["errors"]["position_max_joint"] is None
     code, _, err = run(capsys, "extract", clip, "--features", "positions", "--method", "greedy", "--keys", "6")
@@ -81,8 +99,9 @@ def test_extract_without_a_body_model_says_so_in_one_line(capsys, amass):
 
 def test_compare_without_a_body_model_blanks_the_cm_columns(capsys, amass):
     root, _ = amass
-    code, out, err = run(capsys, "compare", root / "02" / "02_01_poses.npz", "--methods", "uniform,greedy,optimal",
-                         "--keys", "6")
+    code, out, err = run(
+        capsys, "compare", root / "02" / "02_01_poses.npz", "--methods", "uniform,greedy,optimal", "--keys", "6"
+    )
     assert code == 0, err
     assert f"cm '-': {NO_POSITIONS}." in out
 
@@ -92,8 +111,20 @@ def test_export_with_a_body_model(capsys, amass, tmp_path, suffix):
     pytest.importorskip("pygltflib" if suffix == ".glb" else "pxr")
     root, model = amass
     out = tmp_path / f"keys{suffix}"
-    code, stdout, err = run(capsys, "export", root / "01" / "01_02_poses.npz", "--body-model", model,
-                            "-o", out, "--method", "uniform", "--keys", "6", "--json")
+    code, stdout, err = run(
+        capsys,
+        "export",
+        root / "01" / "01_02_poses.npz",
+        "--body-model",
+        model,
+        "-o",
+        out,
+        "--method",
+        "uniform",
+        "--keys",
+        "6",
+        "--json",
+    )
     assert code == 0, err
     rec = json.loads(stdout)
     assert rec["export"]["n_keys"] == 6 and rec["export"]["played_position_max_cm"] > 0 and out.is_file()
@@ -114,8 +145,21 @@ def test_convert_to_bvh(capsys, amass, tmp_path):
 def test_batch_reads_an_amass_folder_as_it_reads_bvh_folders(capsys, amass, tmp_path):
     root, model = amass
     out = tmp_path / "batch"
-    code, _, err = run(capsys, "batch", root, "--out", out, "--body-model", model, "--method", "uniform",
-                       "--rate", "0.1", "--jobs", "1")
+    code, _, err = run(
+        capsys,
+        "batch",
+        root,
+        "--out",
+        out,
+        "--body-model",
+        model,
+        "--method",
+        "uniform",
+        "--rate",
+        "0.1",
+        "--jobs",
+        "1",
+    )
     assert code == 0, err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_done"] == 4 and summary["n_failed"] == 0, summary["failed"]
@@ -139,8 +183,21 @@ def test_batch_reads_an_amass_folder_as_it_reads_bvh_folders(capsys, amass, tmp_
 def test_batch_without_a_body_model_keeps_going_and_leaves_cm_out(capsys, amass, tmp_path):
     root, _ = amass
     out = tmp_path / "batch"
-    code, _, err = run(capsys, "batch", root, "--out", out, "--method", "greedy", "--features", "quaternions",
-                       "--rate", "0.1", "--jobs", "1")
+    code, _, err = run(
+        capsys,
+        "batch",
+        root,
+        "--out",
+        out,
+        "--method",
+        "greedy",
+        "--features",
+        "quaternions",
+        "--rate",
+        "0.1",
+        "--jobs",
+        "1",
+    )
     assert code == 0, err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_done"] == 4 and summary["position_max_cm_percentiles"]["50"] is None

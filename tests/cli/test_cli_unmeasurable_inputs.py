@@ -33,8 +33,13 @@ def run(capsys, *argv):
 
 def _walk(n_frames=120, n_markers=5):
     t = np.linspace(0, 4, n_frames)
-    return np.stack([np.stack([100 * np.sin(t + i), 50 * np.cos(2 * t + i), 10 * t + i], axis=1)
-                     for i in range(n_markers)], axis=1) + 500
+    return (
+        np.stack(
+            [np.stack([100 * np.sin(t + i), 50 * np.cos(2 * t + i), 10 * t + i], axis=1) for i in range(n_markers)],
+            axis=1,
+        )
+        + 500
+    )
 
 
 def _numbers(obj):
@@ -70,8 +75,9 @@ def test_never_seen_markers_leave_the_errors_finite_and_are_listed(tmp_path, cap
     # --out writes the same record
     code, _, err = run(capsys, "extract", path, "--method", "uniform", "--keys", "8", "--out", tmp_path / "out")
     assert code == 0, err
-    assert json.loads((tmp_path / "out" / "clip.keys.json").read_text())["markers_never_seen"] == rec[
-        "markers_never_seen"]
+    assert (
+        json.loads((tmp_path / "out" / "clip.keys.json").read_text())["markers_never_seen"] == rec["markers_never_seen"]
+    )
 
 
 def test_a_clip_with_every_marker_never_seen_is_one_error(tmp_path, capsys):
@@ -105,8 +111,9 @@ def _line_of(text: str, start: str) -> int:
     return next(i + 1 for i, line in enumerate(text.split("\n")) if line.strip().startswith(start))
 
 
-@pytest.mark.parametrize("case", ["tiny frame time", "huge frame time", "huge position", "huge offset",
-                                  "huge rotation"])
+@pytest.mark.parametrize(
+    "case", ["tiny frame time", "huge frame time", "huge position", "huge offset", "huge rotation"]
+)
 @pytest.mark.parametrize("command", ["info", "extract"])
 def test_numbers_that_cannot_be_measured_are_refused_at_their_line(tmp_path, capsys, case, command):
     text = {
@@ -116,9 +123,13 @@ def test_numbers_that_cannot_be_measured_are_refused_at_their_line(tmp_path, cap
         "huge offset": lambda: _bvh(offset="1e300"),
         "huge rotation": lambda: _bvh(rotation="1e308"),
     }[case]()
-    line = {"tiny frame time": _line_of(text, "Frame Time"), "huge frame time": _line_of(text, "Frame Time"),
-            "huge position": _line_of(text, "Frame Time") + 1, "huge offset": _line_of(text, "OFFSET"),
-            "huge rotation": _line_of(text, "Frame Time") + 1}[case]
+    line = {
+        "tiny frame time": _line_of(text, "Frame Time"),
+        "huge frame time": _line_of(text, "Frame Time"),
+        "huge position": _line_of(text, "Frame Time") + 1,
+        "huge offset": _line_of(text, "OFFSET"),
+        "huge rotation": _line_of(text, "Frame Time") + 1,
+    }[case]
     path = tmp_path / "clip.bvh"
     path.write_text(text)
     with warnings.catch_warnings():
@@ -130,9 +141,11 @@ def test_numbers_that_cannot_be_measured_are_refused_at_their_line(tmp_path, cap
 
 def test_asf_bone_longer_than_any_capture_is_refused_at_its_line(tmp_path, capsys):
     asf = tmp_path / "s.asf"
-    asf.write_text(":units\n length 0.45\n angle deg\n:root\n order TX TY TZ RX RY RZ\n axis XYZ\n"
-                   ":bonedata\nbegin\nname a\ndirection 1 0 0\nlength 1e300\nend\n"
-                   "begin\nname b\ndirection 0 1 0\nlength 1\nend\n:hierarchy\nbegin\nroot a\na b\nend\n")
+    asf.write_text(
+        ":units\n length 0.45\n angle deg\n:root\n order TX TY TZ RX RY RZ\n axis XYZ\n"
+        ":bonedata\nbegin\nname a\ndirection 1 0 0\nlength 1e300\nend\n"
+        "begin\nname b\ndirection 0 1 0\nlength 1\nend\n:hierarchy\nbegin\nroot a\na b\nend\n"
+    )
     amc = tmp_path / "s_01.amc"
     amc.write_text(":DEGREES\n1\nroot 0 0 0 0 0 0\n2\nroot 0 0 0 0 0 0\n")
     code, out, err = run(capsys, "info", amc, "--json")

@@ -62,11 +62,11 @@ def test_contacts_of_a_clip_without_feet(capsys, tmp_path):
     (rec,) = json.loads(out)
     assert rec["contacts"] == {} and rec["floor_cm"] is None and "no foot joint" in rec["note"]
     assert "no foot joint" in err and err.count("\n") == 1
-    code, out, _ = run(capsys, "extract", f, "--method", "uniform", "--keys", "2", "--keep-reference-frame",
-                       "--json")
+    code, out, _ = run(capsys, "extract", f, "--method", "uniform", "--keys", "2", "--keep-reference-frame", "--json")
     errors = json.loads(out)["errors"]
-    assert code == 0 and all(errors[k] is None for k in ("skate_cm", "stance_drift_max_cm", "skating_ratio",
-                                                         "skating_ratio_original"))
+    assert code == 0 and all(
+        errors[k] is None for k in ("skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original")
+    )
 
 
 def test_compare_json_and_csv_have_the_skate(capsys, sample_bvh, tmp_path):

@@ -19,8 +19,7 @@ pytestmark = pytest.mark.skipif(not fbx.engine_available(), reason="the extra fb
 
 
 def keyposes(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "keyposes", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "keyposes", *map(str, args)], capture_output=True, text=True, cwd=cwd)
 
 
 def test_info_lists_every_file_of_a_folder_with_its_takes():
@@ -39,8 +38,9 @@ def test_take_option_and_its_error():
     assert keyposes("info", path, "--take", "(internal)").stdout.split(", ")[1] == "1 frames at 30 fps (0.03 s)"
     bad = keyposes("info", path, "--take", "nope")
     assert bad.returncode == 1
-    assert bad.stderr.strip() == (f"keyposes: error: {path}: no take named 'nope'; the file's takes: 'Take 001', "
-                                  "'(internal)'")
+    assert bad.stderr.strip() == (
+        f"keyposes: error: {path}: no take named 'nope'; the file's takes: 'Take 001', '(internal)'"
+    )
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)

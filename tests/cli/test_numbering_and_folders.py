@@ -32,8 +32,9 @@ def test_extract_prints_the_key_frames_and_their_numbering(capsys, sample_bvh):
 
 
 def test_the_rebuilt_bvh_lines_up_with_the_original_frame_for_frame(capsys, sample_bvh, tmp_path):
-    code, _, _ = run(capsys, "extract", sample_bvh, "--method", "uniform", "--keys", "5", "--out", tmp_path,
-                     "--bvh", "--quiet")
+    code, _, _ = run(
+        capsys, "extract", sample_bvh, "--method", "uniform", "--keys", "5", "--out", tmp_path, "--bvh", "--quiet"
+    )
     assert code == 0
     original, rebuilt = kp.read(sample_bvh), kp.read(tmp_path / "02_01_walk.rebuilt.bvh")
     rec = json.loads((tmp_path / "02_01_walk.keys.json").read_text())
@@ -53,8 +54,18 @@ def test_one_numbering_on_the_public_surface(sample_motion):
 
 
 def test_a_budget_keeping_most_frames_warns_and_names_a_method_needing_fewer(capsys, sample_bvh):
-    code, _, err = run(capsys, "extract", sample_bvh, "--method", "uniform", "--max-error", "0.2",
-                       "--error-measure", "position_max_cm", "--quiet")
+    code, _, err = run(
+        capsys,
+        "extract",
+        sample_bvh,
+        "--method",
+        "uniform",
+        "--max-error",
+        "0.2",
+        "--error-measure",
+        "position_max_cm",
+        "--quiet",
+    )
     assert code == 0
     (line,) = [t for t in err.splitlines() if "warning" in t]
     m = re.search(r"keeps (\d+) of 343 frames with uniform; --method (\w+) needs (\d+)", line)
@@ -69,8 +80,10 @@ def test_without_matplotlib_plot_and_report_stop_before_any_work(capsys, sample_
         raise AssertionError("ran before checking for matplotlib")
 
     monkeypatch.setattr(keyposes.pipeline, "extract", no_work)
-    for argv in (["plot", sample_bvh, "--kind", "poses", "-o", tmp_path / "p.png"],
-                 ["report", sample_bvh, "-o", tmp_path / "r.html"]):
+    for argv in (
+        ["plot", sample_bvh, "--kind", "poses", "-o", tmp_path / "p.png"],
+        ["report", sample_bvh, "-o", tmp_path / "r.html"],
+    ):
         code, out, err = run(capsys, *argv)
         assert code == 1 and err.count("\n") == 1 and "pip install 'keyposes[plot]'" in err
     assert not list(tmp_path.iterdir())
@@ -102,23 +115,61 @@ def test_a_folder_expands_to_its_clips_without_keyposes_outputs(capsys, sample_b
 
 
 def test_frames_narrow_every_command_in_file_numbering(capsys, sample_bvh, tmp_path):
-    code, out, _ = run(capsys, "extract", sample_bvh, "--method", "uniform", "--keys", "3", "--frames", "100:200",
-                       "--json", "--quiet")
+    code, out, _ = run(
+        capsys, "extract", sample_bvh, "--method", "uniform", "--keys", "3", "--frames", "100:200", "--json", "--quiet"
+    )
     rec = json.loads(out)
     assert code == 0 and rec["keys"] == [100, 150, 200] and rec["frames_used"] == [100, 200]
     assert rec["settings"]["frames"] == [100, 200]
-    code, out, _ = run(capsys, "compare", sample_bvh, "--methods", "uniform,optimal", "--keys", "3",
-                       "--frames", "100:200", "--json", "--quiet")
+    code, out, _ = run(
+        capsys,
+        "compare",
+        sample_bvh,
+        "--methods",
+        "uniform,optimal",
+        "--keys",
+        "3",
+        "--frames",
+        "100:200",
+        "--json",
+        "--quiet",
+    )
     assert code == 0 and json.loads(out)["clips"][0]["frames_used"] == [100, 200]
     code, out, _ = run(capsys, "info", sample_bvh, "--frames", "10:19", "--json")
     assert code == 0 and json.loads(out)[0]["n_frames"] == 10
     code, _, _ = run(capsys, "convert", sample_bvh, "--frames", "0:9", "-o", tmp_path / "c.bvh")
     assert code == 0 and kp.read(tmp_path / "c.bvh").n_frames == 10
-    code, _, _ = run(capsys, "plot", sample_bvh, "--kind", "poses", "--method", "uniform", "--keys", "3",
-                     "--frames", "100:200", "-o", tmp_path / "p.png", "--quiet")
+    code, _, _ = run(
+        capsys,
+        "plot",
+        sample_bvh,
+        "--kind",
+        "poses",
+        "--method",
+        "uniform",
+        "--keys",
+        "3",
+        "--frames",
+        "100:200",
+        "-o",
+        tmp_path / "p.png",
+        "--quiet",
+    )
     assert code == 0 and (tmp_path / "p.png").exists()
-    code, _, _ = run(capsys, "report", sample_bvh, "--methods", "uniform", "--keys", "3", "--frames", "100:200",
-                     "-o", tmp_path / "r.html", "--quiet")
+    code, _, _ = run(
+        capsys,
+        "report",
+        sample_bvh,
+        "--methods",
+        "uniform",
+        "--keys",
+        "3",
+        "--frames",
+        "100:200",
+        "-o",
+        tmp_path / "r.html",
+        "--quiet",
+    )
     assert code == 0 and "file frames 100-200" in (tmp_path / "r.html").read_text()
     for bad in ("5", "9:3", "0:400", "a:b"):
         code, _, err = run(capsys, "extract", sample_bvh, "--frames", bad, "--quiet")
@@ -149,8 +200,12 @@ def test_too_many_keys_says_the_reference_frame_was_left_out(capsys, sample_bvh)
     code, _, err = run(capsys, "extract", sample_bvh, "--keys", "344", "--quiet")
     assert code == 2 and err.count("\n") == 1
     assert "T-pose" in err and "--keep-reference-frame" in err and "344" in err
-    assert run(capsys, "extract", sample_bvh, "--keys", "344", "--keep-reference-frame", "--method", "uniform",
-               "--quiet")[0] == 0
+    assert (
+        run(capsys, "extract", sample_bvh, "--keys", "344", "--keep-reference-frame", "--method", "uniform", "--quiet")[
+            0
+        ]
+        == 0
+    )
 
 
 def test_markers_are_called_markers(tmp_path):
@@ -168,7 +223,8 @@ def test_amc_numbering_is_said(shared_data):
     assert "frames numbered from 0 (the .amc labels its first frame 1)" in info_line(m.summary())
     r = kp.extract(m, kp.Settings(method="uniform", budget=kp.Budget(n_keys=3))).result
     assert "the .amc labels frame 0 as 1" in keys_line(r, m.meta) and keys_line(r, m.meta).endswith(
-        f": 0 {r.keys[1]} {m.n_frames - 1}")
+        f": 0 {r.keys[1]} {m.n_frames - 1}"
+    )
 
 
 def test_records_of_methods_that_do_not_embed_name_no_embedding():

@@ -20,21 +20,30 @@ def loaded_after(code: str) -> list[str]:
 
 
 def cli(*argv) -> str:
-    return ("from keyposes.cli import main\n"
-            f"code = main({[str(a) for a in argv]!r})\n"
-            "assert code == 0, code\n")
+    return f"from keyposes.cli import main\ncode = main({[str(a) for a in argv]!r})\nassert code == 0, code\n"
 
 
 def test_import_keyposes_loads_no_heavy_library():
     assert loaded_after("import keyposes") == []
 
 
-@pytest.mark.parametrize("argv", [("--help",), ("extract", "--help"), ("batch", "--help"), ("info", "{sample}"),
-                                  ("convert", "{sample}", "-o", "{out}")])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("--help",),
+        ("extract", "--help"),
+        ("batch", "--help"),
+        ("info", "{sample}"),
+        ("convert", "{sample}", "-o", "{out}"),
+    ],
+)
 def test_light_commands_load_no_heavy_library(argv, sample_bvh, tmp_path):
     argv = [a.format(sample=sample_bvh, out=tmp_path / "c.bvh") for a in argv]
-    code = cli(*argv) if "--help" not in argv else (
-        "from keyposes.cli import main\ntry:\n    main(" + repr(argv) + ")\nexcept SystemExit:\n    pass\n")
+    code = (
+        cli(*argv)
+        if "--help" not in argv
+        else ("from keyposes.cli import main\ntry:\n    main(" + repr(argv) + ")\nexcept SystemExit:\n    pass\n")
+    )
     assert loaded_after(code) == []
 
 

@@ -27,9 +27,7 @@ def trefoil(n_frames=300, n_features=12, noise=0.02, seed=0):
     """A smooth closed curve (a trefoil knot) embedded in n_features dimensions."""
     rng = np.random.default_rng(seed)
     s = np.linspace(0, 2 * np.pi, n_frames, endpoint=False)
-    curve = np.column_stack(
-        [np.sin(s) + 2 * np.sin(2 * s), np.cos(s) - 2 * np.cos(2 * s), -np.sin(3 * s)]
-    )
+    curve = np.column_stack([np.sin(s) + 2 * np.sin(2 * s), np.cos(s) - 2 * np.cos(2 * s), -np.sin(3 * s)])
     mix = rng.normal(size=(3, n_features))
     return curve @ mix + noise * rng.normal(size=(n_frames, n_features))
 
@@ -295,8 +293,10 @@ def test_tsne_keys_do_not_depend_on_what_was_imported_before():
     import subprocess
     import sys
 
-    code = ("import keyposes as kp, json; m = kp.read(kp.sample_path()); "
-            "print(json.dumps(list(kp.extract(m, kp.Settings(embedding_options={'max_iter': 300})).result.keys)))")
+    code = (
+        "import keyposes as kp, json; m = kp.read(kp.sample_path()); "
+        "print(json.dumps(list(kp.extract(m, kp.Settings(embedding_options={'max_iter': 300})).result.keys)))"
+    )
     fresh = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     first = "import scipy.signal, scipy.ndimage, sklearn.decomposition; "
     primed = subprocess.run([sys.executable, "-c", first + code], capture_output=True, text=True, check=True)

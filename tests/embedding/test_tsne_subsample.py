@@ -74,8 +74,9 @@ def test_stride_4_embeds_every_4th_frame_and_keeps_the_keys(sample_bvh, capsys, 
 
 def test_max_frames_chooses_the_stride(sample_bvh, capsys, monkeypatch):
     seen = _counting(monkeypatch)
-    rec = _extract_json(capsys, sample_bvh, "--tsne-max-frames", "100", "--max-iter", "250",
-                        "--early-exaggeration-iter", "50")
+    rec = _extract_json(
+        capsys, sample_bvh, "--tsne-max-frames", "100", "--max-iter", "250", "--early-exaggeration-iter", "50"
+    )
     n = _n_used(rec)
     assert seen == [len(subsample_rows(n, embedding.tsne_stride(n, max_frames=100)))]
     assert seen[0] <= 100 and embedding.tsne_stride(n, max_frames=100) == math.ceil((n - 1) / 99)
@@ -91,11 +92,14 @@ def test_refused_for_pca_and_isomap_in_one_line(sample_bvh, capsys, emb):
         kp.Settings(embedding=emb, embedding_options={"max_frames": 1000})
 
 
-@pytest.mark.parametrize("bad, says", [
-    (["--tsne-stride", "0"], "at least 1"),
-    (["--tsne-max-frames", "3"], "at least 5"),
-    (["--tsne-stride", "2", "--tsne-max-frames", "100"], "not both"),
-])
+@pytest.mark.parametrize(
+    "bad, says",
+    [
+        (["--tsne-stride", "0"], "at least 1"),
+        (["--tsne-max-frames", "3"], "at least 5"),
+        (["--tsne-stride", "2", "--tsne-max-frames", "100"], "not both"),
+    ],
+)
 def test_bad_values_are_refused_before_any_work(sample_bvh, capsys, bad, says, tmp_path):
     assert main(["extract", str(sample_bvh), "--out", str(tmp_path / "out"), *bad]) == 2
     assert says in capsys.readouterr().err

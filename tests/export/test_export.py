@@ -156,8 +156,9 @@ def test_gltf_for_blender_plays_the_nlerp_rebuild_and_counts_its_floats(sample_b
     # stored floats: the key times once, and every sampler output
     anim = gltf.animations[0]
     accessors = {anim.samplers[0].input} | {s.output for s in anim.samplers}
-    floats = sum(gltf.accessors[i].count * {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[gltf.accessors[i].type]
-                 for i in accessors)
+    floats = sum(
+        gltf.accessors[i].count * {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[gltf.accessors[i].type] for i in accessors
+    )
     assert fields["stored_floats"] == floats == len(keys) * (1 + 4 * n_j + 3)
     cubic = export(motion, keys, tmp_path / "cubic.glb", interpolation="cubic", target="blender")
     assert cubic["stored_floats"] == len(keys) * (1 + 3 * (4 * n_j + 3))
@@ -191,8 +192,9 @@ def test_gltf_linear_plays_keyposes_rebuild(sample_bvh, tmp_path, suffix):
             assert np.all(np.sum(q[1:] * q[:-1], axis=1) >= 0)
     # rest offsets in metres, names kept
     assert [nd.name for nd in gltf.nodes[:n]] == list(motion.skeleton.names)
-    np.testing.assert_allclose(gltf.nodes[1].translation, motion.skeleton.offsets[1] * motion.cm_per_unit / 100,
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        gltf.nodes[1].translation, motion.skeleton.offsets[1] * motion.cm_per_unit / 100, rtol=1e-6
+    )
 
 
 def test_gltf_cubic_plays_the_fitted_spline_and_beats_linear(sample_bvh, tmp_path):
@@ -365,8 +367,24 @@ def test_cli_export_and_extract_export(sample_bvh, tmp_path, capsys):
     from keyposes.cli import main
 
     out = tmp_path / "a.glb"
-    assert main(["export", str(sample_bvh), "--method", "uniform", "--keys", "5", "-o", str(out), "--json",
-                 "--interpolation", "cubic"]) == 0
+    assert (
+        main(
+            [
+                "export",
+                str(sample_bvh),
+                "--method",
+                "uniform",
+                "--keys",
+                "5",
+                "-o",
+                str(out),
+                "--json",
+                "--interpolation",
+                "cubic",
+            ]
+        )
+        == 0
+    )
     record = json.loads(capsys.readouterr().out)
     assert record["export"]["export_format"] == "glb" and record["export"]["interpolation"] == "cubic"
     assert record["export"]["n_keys"] == 5 and out.stat().st_size > 0
@@ -375,10 +393,13 @@ def test_cli_export_and_extract_export(sample_bvh, tmp_path, capsys):
     assert "wrote " + str(usd) in capsys.readouterr().err and usd.exists()
 
 
-@pytest.mark.parametrize("target,code,match", [
-    ("a.abc", 2, "unknown export type"),
-    ("missing/a.glb", 1, "does not exist"),
-])
+@pytest.mark.parametrize(
+    "target,code,match",
+    [
+        ("a.abc", 2, "unknown export type"),
+        ("missing/a.glb", 1, "does not exist"),
+    ],
+)
 def test_cli_export_refuses_before_any_work(sample_bvh, tmp_path, capsys, target, code, match):
     from keyposes.cli import main
 
@@ -386,5 +407,3 @@ def test_cli_export_refuses_before_any_work(sample_bvh, tmp_path, capsys, target
     captured = capsys.readouterr()
     assert match in captured.err and captured.out == "" and len(captured.err.strip().splitlines()) == 1
     assert list(tmp_path.rglob("*")) == []
-
-

@@ -52,7 +52,7 @@ def _keys(motion, step):
     rng = np.random.default_rng(3)
     inner = np.arange(first + step, motion.n_frames - 1, step) + rng.integers(-step // 3, step // 3 + 1, 1)
     mid = motion.n_frames // 2
-    dense = np.r_[mid:mid + 3, mid + 5:mid + 12:2]
+    dense = np.r_[mid : mid + 3, mid + 5 : mid + 12 : 2]
     inner = np.r_[inner, dense]
     return np.unique(np.r_[first, inner[(inner > first) & (inner < motion.n_frames - 1)], motion.n_frames - 1])
 
@@ -78,7 +78,7 @@ def _walk(data: bytes) -> list:
         if end == 0:  # the null record closing a list: the header and an empty name
             assert data[pos] == 0
             return None, pos + 1
-        name = data[pos + 1:pos + 1 + data[pos]].decode()
+        name = data[pos + 1 : pos + 1 + data[pos]].decode()
         pos += 1 + data[pos]
         props, stop = [], pos + props_len
         while pos < stop:
@@ -90,7 +90,7 @@ def _walk(data: bytes) -> list:
                 pos += struct.calcsize(scalar)
             elif code in "SR":
                 (n,) = struct.unpack_from("<I", data, pos)
-                props.append(data[pos + 4:pos + 4 + n])
+                props.append(data[pos + 4 : pos + 4 + n])
                 pos += 4 + n
             else:
                 count, encoding, n = struct.unpack_from("<III", data, pos)
@@ -194,8 +194,7 @@ def test_ufbx_reads_the_keys_and_plays_the_channel_rebuild(path, sample_bvh, tmp
     # the skeleton: names (checked by ufbx_eval.read), parents, limb nodes, each joint's own rotation order
     assert all(u["bone"])
     np.testing.assert_array_equal(u["parents"][:n], skel.parents)
-    assert u["orders"][:n] == [fbx_order(skel.rotation_order(j)) if skel.rotation_order(j) else "XYZ"
-                               for j in range(n)]
+    assert u["orders"][:n] == [fbx_order(skel.rotation_order(j)) if skel.rotation_order(j) else "XYZ" for j in range(n)]
     np.testing.assert_allclose(u["rest_t"][:n], skel.offsets * motion.cm_per_unit, atol=1e-9)
     # one linear key per key pose on every curve, at the key's time
     times = kp.times
@@ -237,10 +236,16 @@ def test_ufbx_reads_the_keys_and_plays_the_channel_rebuild(path, sample_bvh, tmp
 
 def _wrapping_motion(n_frames=61):
     """Two joints; the child's Z channel turns from 150 to 270 degrees, stored wrapped to (-180, 180]."""
-    skel = Skeleton(names=("root", "arm"), parents=np.array([-1, 0]), offsets=np.array([[0, 0, 0], [0, 10, 0]]),
-                    channels=(("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
-                              ("Zrotation", "Xrotation", "Yrotation")),
-                    end_sites=((1, np.array([0.0, 30.0, 0.0])),))
+    skel = Skeleton(
+        names=("root", "arm"),
+        parents=np.array([-1, 0]),
+        offsets=np.array([[0, 0, 0], [0, 10, 0]]),
+        channels=(
+            ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
+            ("Zrotation", "Xrotation", "Yrotation"),
+        ),
+        end_sites=((1, np.array([0.0, 30.0, 0.0])),),
+    )
     z = np.linspace(150.0, 270.0, n_frames)
     values = np.zeros((n_frames, 9))
     values[:, 6] = (z + 180.0) % 360.0 - 180.0
@@ -309,13 +314,22 @@ def _slerp_turn_bvh(path):
     from keyposes.rotations import euler_to_quat, quat_to_euler, slerp
 
     n = 61
-    skel = Skeleton(names=("root", "arm", "hand"), parents=np.array([-1, 0, 1]),
-                    offsets=np.array([[0, 0, 0], [0, 10, 0], [0, 30, 0]]),
-                    channels=(("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
-                              ("Zrotation", "Xrotation", "Yrotation"), ("Zrotation", "Xrotation", "Yrotation")),
-                    end_sites=((2, np.array([0.0, 5.0, 0.0])),))
-    q = slerp(np.tile([1.0, 0, 0, 0], (n, 1)), np.tile(euler_to_quat(np.array([100.0, 80.0, 0.0]), "ZXY"), (n, 1)),
-              np.linspace(0, 1, n))
+    skel = Skeleton(
+        names=("root", "arm", "hand"),
+        parents=np.array([-1, 0, 1]),
+        offsets=np.array([[0, 0, 0], [0, 10, 0], [0, 30, 0]]),
+        channels=(
+            ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
+            ("Zrotation", "Xrotation", "Yrotation"),
+            ("Zrotation", "Xrotation", "Yrotation"),
+        ),
+        end_sites=((2, np.array([0.0, 5.0, 0.0])),),
+    )
+    q = slerp(
+        np.tile([1.0, 0, 0, 0], (n, 1)),
+        np.tile(euler_to_quat(np.array([100.0, 80.0, 0.0]), "ZXY"), (n, 1)),
+        np.linspace(0, 1, n),
+    )
     values = np.zeros((n, 12))
     values[:, 1] = 100.0
     values[:, 6:9] = quat_to_euler(q, "ZXY")

@@ -48,7 +48,7 @@ def test_blender_imports_fbx_keys(path, tmp_path):
     motion = _clip(path)
     first = 1 if motion.reference_frame == 0 else 0
     step = max(2, int(round(motion.fps / 8)))
-    keys = np.unique(np.r_[first:motion.n_frames - 1:step, motion.n_frames - 1])
+    keys = np.unique(np.r_[first : motion.n_frames - 1 : step, motion.n_frames - 1])
     out = tmp_path / "keys.fbx"
     export(motion, keys, out)
     scene = be.import_fbx(out)

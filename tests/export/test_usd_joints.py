@@ -47,4 +47,4 @@ def test_cli_usd_end_joints(sample_bvh, tmp_path):
         skel = UsdSkel.Skeleton(stage.GetDefaultPrim().GetChild("Skeleton"))
         joints[bool(flag)] = list(skel.GetJointsAttr().Get())
     assert not any(j.endswith("_end") for j in joints[False])
-    assert len(joints[True]) > len(joints[False]) and joints[True][:len(joints[False])] == joints[False]
+    assert len(joints[True]) > len(joints[False]) and joints[True][: len(joints[False])] == joints[False]

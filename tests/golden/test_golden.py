@@ -36,20 +36,34 @@ VOLATILE = frozenset({"seconds", "embedding_seconds"})
 # (greedy, optimal, curves on PCA of the channels) and every channel error change on that pair,
 # while the uniform keys and every position error stay pinned.
 _PAIR_CHANNELS = frozenset(
-    f"/clips[0]/results/{m}/{k}" for m in ("greedy", "optimal", "curves:pca", "uniform")
-    for k in ("keys", "mae", "rmse", "max_abs", "max_abs_frame", "max_abs_channel", "mae_raw",
-              "position_mean_cm", "position_p99_cm", "position_max_cm", "position_max_frame",
-              "position_max_joint")
+    f"/clips[0]/results/{m}/{k}"
+    for m in ("greedy", "optimal", "curves:pca", "uniform")
+    for k in (
+        "keys",
+        "mae",
+        "rmse",
+        "max_abs",
+        "max_abs_frame",
+        "max_abs_channel",
+        "mae_raw",
+        "position_mean_cm",
+        "position_p99_cm",
+        "position_max_cm",
+        "position_max_frame",
+        "position_max_joint",
+    )
     if m != "uniform" or k in ("mae", "rmse", "max_abs", "max_abs_frame", "max_abs_channel", "mae_raw")
 )
-CHANGED = {"batch_sample_uniform": frozenset({"/settings", "/clips"}),
-           "compare_pair_rate": _PAIR_CHANNELS,
-           "extract_pair_optimal": frozenset({"/keys", "/errors"}),
-           # a cm budget with --method optimal is now the exact position-space optimum (issue 9):
-           # 67 keys within 3 cm on this walk where the first release's bisection kept 114
-           "compare_bandai_budget": frozenset({"/clips[0]/results/optimal"}),
-           "extract_sample_curves_tsne": frozenset({"/params/embedding/n_jobs"}),
-           "compare_cmu_09_01_positions": frozenset({"/clips[0]/results/curves:tsne"})}
+CHANGED = {
+    "batch_sample_uniform": frozenset({"/settings", "/clips"}),
+    "compare_pair_rate": _PAIR_CHANNELS,
+    "extract_pair_optimal": frozenset({"/keys", "/errors"}),
+    # a cm budget with --method optimal is now the exact position-space optimum (issue 9):
+    # 67 keys within 3 cm on this walk where the first release's bisection kept 114
+    "compare_bandai_budget": frozenset({"/clips[0]/results/optimal"}),
+    "extract_sample_curves_tsne": frozenset({"/params/embedding/n_jobs"}),
+    "compare_cmu_09_01_positions": frozenset({"/clips[0]/results/curves:tsne"}),
+}
 
 
 def _contains(new, old, where="", skip=frozenset()) -> list[str]:

@@ -65,8 +65,10 @@ def test_without_a_body_model_keys_come_from_rotations_and_positions_are_null(wi
     ex = kp.extract(without_model, settings)
     e = ex.result.errors
     assert not e.positions_known and e.mae > 0
-    assert all(getattr(e, f) is None for f in ("position_mean_cm", "position_p99_cm", "position_max_cm",
-                                                "position_max_frame", "position_max_joint"))
+    assert all(
+        getattr(e, f) is None
+        for f in ("position_mean_cm", "position_p99_cm", "position_max_cm", "position_max_frame", "position_max_joint")
+    )
     record = json.loads(json.dumps(ex.result.to_json()))
     assert record["errors"]["position_max_cm"] is None
     assert Result.from_json(record) == ex.result
@@ -80,11 +82,14 @@ def test_channel_features_and_channel_budgets_work_without_a_body_model(without_
     assert ex.result.errors.mae <= 2.0 and not ex.result.errors.positions_known
 
 
-@pytest.mark.parametrize("settings, match", [
-    (kp.Settings(method="greedy", features="positions", budget=kp.Budget(n_keys=5)), "--features positions"),
-    (kp.Settings(method="saliency", budget=kp.Budget(n_keys=5)), "method 'saliency' needs joint positions"),
-    (kp.Settings(method="greedy", budget=kp.Budget(max_error=3.0)), "error measure position_max_cm"),
-])
+@pytest.mark.parametrize(
+    "settings, match",
+    [
+        (kp.Settings(method="greedy", features="positions", budget=kp.Budget(n_keys=5)), "--features positions"),
+        (kp.Settings(method="saliency", budget=kp.Budget(n_keys=5)), "method 'saliency' needs joint positions"),
+        (kp.Settings(method="greedy", budget=kp.Budget(max_error=3.0)), "error measure position_max_cm"),
+    ],
+)
 def test_what_needs_joint_positions_is_refused_in_one_line(without_model, settings, match):
     with pytest.raises(SettingsError, match=match) as info:
         kp.extract(without_model, settings)
@@ -92,8 +97,9 @@ def test_what_needs_joint_positions_is_refused_in_one_line(without_model, settin
 
 
 def test_comparison_table_and_csv_leave_the_cm_columns_blank(without_model):
-    cmp = compare(without_model, methods=["uniform", "greedy"], embeddings=[],
-                  settings=kp.Settings(budget=kp.Budget(n_keys=6)))
+    cmp = compare(
+        without_model, methods=["uniform", "greedy"], embeddings=[], settings=kp.Settings(budget=kp.Budget(n_keys=6))
+    )
     table = comparison_table([cmp])
     assert f"cm '-': {NO_POSITIONS}." in table
     rows = [line.split() for line in table.splitlines() if line.strip().startswith(("uniform", "greedy"))]
@@ -103,8 +109,12 @@ def test_comparison_table_and_csv_leave_the_cm_columns_blank(without_model):
 
 
 def test_a_comparison_without_bone_lengths_leaves_out_the_methods_that_need_them(without_model):
-    cmp = compare(without_model, methods=["uniform", "saliency", "quaternion"], embeddings=[],
-                  settings=kp.Settings(budget=kp.Budget(n_keys=6)))
+    cmp = compare(
+        without_model,
+        methods=["uniform", "saliency", "quaternion"],
+        embeddings=[],
+        settings=kp.Settings(budget=kp.Budget(n_keys=6)),
+    )
     assert list(cmp.results) == ["uniform", "quaternion"] and "no bone lengths" in cmp.skipped["saliency"]
 
 
@@ -237,8 +247,12 @@ def test_the_khronos_validator_passes_the_gltf_of_an_amass_clip(with_model, tmp_
     files = [tmp_path / "linear.glb", tmp_path / "cubic.gltf"]
     export(with_model, [0, 20, 45, 90, 119], files[0])
     export(with_model, [0, 20, 45, 90, 119], files[1], interpolation="cubic")
-    proc = subprocess.run(["node", str(repo / "tools" / "validate_gltf.mjs"), *map(str, files)], capture_output=True,
-                          text=True, timeout=600)
+    proc = subprocess.run(
+        ["node", str(repo / "tools" / "validate_gltf.mjs"), *map(str, files)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     reports = [json.loads(line) for line in proc.stdout.splitlines() if line.strip()]
     assert len(reports) == 2, proc.stderr
     for report in reports:

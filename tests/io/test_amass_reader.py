@@ -116,8 +116,9 @@ def test_cleaned_pickle_model_reads_as_the_npz(files, tmp_path):
     arrays["J_regressor"] = scipy.sparse.csc_matrix(arrays["J_regressor"])  # as the SMPL pickles store it
     pkl = tmp_path / "model.pkl"
     pkl.write_bytes(pickle.dumps(arrays, protocol=2))
-    np.testing.assert_allclose(read_amass(path, body_model=pkl).values, read_amass(path, body_model=model).values,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        read_amass(path, body_model=pkl).values, read_amass(path, body_model=model).values, atol=1e-12
+    )
 
 
 class _Ch:  # stands for chumpy's Ch: pickled under chumpy's module name below
@@ -177,18 +178,21 @@ nan_poses = amass_arrays()["poses"].copy()
 nan_poses[7, 4] = np.nan
 
 
-@pytest.mark.parametrize("name, changes, match", [
-    ("no_trans", {"trans": None}, r"array 'trans': missing"),
-    ("no_poses", {"poses": None}, r"array 'poses': missing: an AMASS motion has 'poses'"),
-    ("no_rate", {"mocap_framerate": None}, r"array 'mocap_framerate': missing: the frame rate is"),
-    ("wide", {"poses": np.zeros((N, 150))}, r"array 'poses': has shape \(90, 150\), expected \(n_frames, 156\)"),
-    ("short_trans", {"trans": np.zeros((N - 1, 3))}, r"array 'trans': has shape \(89, 3\), expected \(90, 3\)"),
-    ("nan", {"poses": nan_poses}, r"array 'poses': holds a value that is not finite \(nan\) at frame 7"),
-    ("zero_rate", {"mocap_framerate": np.array(0.0)}, r"array 'mocap_framerate': is 0.0, expected a positive"),
-    ("fast", {"mocap_framerate": np.array(1e9)}, r"array 'mocap_framerate': is 1e\+09 frames per second, outside"),
-    ("text_poses", {"poses": np.array(["a"] * 156 * N).reshape(N, 156)}, r"array 'poses': has dtype <U1"),
-    ("no_frames", {"poses": np.zeros((0, 156)), "trans": np.zeros((0, 3))}, r"array 'poses': holds no frames"),
-])
+@pytest.mark.parametrize(
+    "name, changes, match",
+    [
+        ("no_trans", {"trans": None}, r"array 'trans': missing"),
+        ("no_poses", {"poses": None}, r"array 'poses': missing: an AMASS motion has 'poses'"),
+        ("no_rate", {"mocap_framerate": None}, r"array 'mocap_framerate': missing: the frame rate is"),
+        ("wide", {"poses": np.zeros((N, 150))}, r"array 'poses': has shape \(90, 150\), expected \(n_frames, 156\)"),
+        ("short_trans", {"trans": np.zeros((N - 1, 3))}, r"array 'trans': has shape \(89, 3\), expected \(90, 3\)"),
+        ("nan", {"poses": nan_poses}, r"array 'poses': holds a value that is not finite \(nan\) at frame 7"),
+        ("zero_rate", {"mocap_framerate": np.array(0.0)}, r"array 'mocap_framerate': is 0.0, expected a positive"),
+        ("fast", {"mocap_framerate": np.array(1e9)}, r"array 'mocap_framerate': is 1e\+09 frames per second, outside"),
+        ("text_poses", {"poses": np.array(["a"] * 156 * N).reshape(N, 156)}, r"array 'poses': has dtype <U1"),
+        ("no_frames", {"poses": np.zeros((0, 156)), "trans": np.zeros((0, 3))}, r"array 'poses': holds no frames"),
+    ],
+)
 def test_malformed_arrays_give_one_line_naming_the_file_and_array(tmp_path, name, changes, match):
     p = _case(tmp_path, f"{name}.npz", **changes)
     with pytest.raises(FormatError, match=match) as info:
@@ -213,12 +217,15 @@ def test_an_unreadable_gender_does_not_stop_the_clip(tmp_path):
     assert kp.read(p).meta["gender"] is None
 
 
-@pytest.mark.parametrize("data, match", [
-    (pickle.dumps({"poses": [1, 2]}), r"looks like a Python pickle"),
-    (b"\x93NUMPY\x01\x00" + b"x" * 40, r"is a single .npy array"),
-    (b"hello, not a zip", r"is not an .npz \(zip\) archive"),
-    (b"", r"is not an .npz \(zip\) archive"),
-])
+@pytest.mark.parametrize(
+    "data, match",
+    [
+        (pickle.dumps({"poses": [1, 2]}), r"looks like a Python pickle"),
+        (b"\x93NUMPY\x01\x00" + b"x" * 40, r"is a single .npy array"),
+        (b"hello, not a zip", r"is not an .npz \(zip\) archive"),
+        (b"", r"is not an .npz \(zip\) archive"),
+    ],
+)
 def test_not_an_npz(tmp_path, data, match):
     p = tmp_path / "clip.npz"
     p.write_bytes(data)
@@ -245,14 +252,20 @@ def test_a_header_declaring_more_data_than_the_member_holds_allocates_nothing(tm
         kp.read(p)
 
 
-@pytest.mark.parametrize("change, match", [
-    ({"J_regressor": None}, r"array 'J_regressor': missing"),
-    ({"J_regressor": np.zeros((30, 208))}, r"regresses 30 joints; SMPL has 24, SMPL\+H 52, SMPL-X 55"),
-    ({"shapedirs": np.zeros((10, 3, 4))}, r"array 'shapedirs': has shape \(10, 3, 4\), expected \(208, 3, n_shape\)"),
-    ({"kintree_table": np.zeros((2, 52), dtype=np.int64)}, r"array 'kintree_table': is not the SMPL\+H joint tree"),
-    ({"v_template": np.full((208, 3), np.inf)}, r"array 'v_template': holds values that are not finite"),
-    ({"v_template": np.full((208, 3), 1e307)}, r"array 'v_template': gives joints past 1e\+10 cm"),
-])
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"J_regressor": None}, r"array 'J_regressor': missing"),
+        ({"J_regressor": np.zeros((30, 208))}, r"regresses 30 joints; SMPL has 24, SMPL\+H 52, SMPL-X 55"),
+        (
+            {"shapedirs": np.zeros((10, 3, 4))},
+            r"array 'shapedirs': has shape \(10, 3, 4\), expected \(208, 3, n_shape\)",
+        ),
+        ({"kintree_table": np.zeros((2, 52), dtype=np.int64)}, r"array 'kintree_table': is not the SMPL\+H joint tree"),
+        ({"v_template": np.full((208, 3), np.inf)}, r"array 'v_template': holds values that are not finite"),
+        ({"v_template": np.full((208, 3), 1e307)}, r"array 'v_template': gives joints past 1e\+10 cm"),
+    ],
+)
 def test_malformed_body_models(files, tmp_path, change, match):
     path, _, _ = files()
     arrays = {k: v for k, v in {**body_model_arrays(), **change}.items() if v is not None}

@@ -159,13 +159,36 @@ def test_missing_file_is_a_format_error(tmp_path):
 
 # ASF bone -> the CMU BVH joint at the same place (a BVH joint sits where the ASF bone starts)
 CMU_NAMES = dict(
-    root="Hips", lhipjoint="LHipJoint", lfemur="LeftUpLeg", ltibia="LeftLeg", lfoot="LeftFoot",
-    ltoes="LeftToeBase", rhipjoint="RHipJoint", rfemur="RightUpLeg", rtibia="RightLeg",
-    rfoot="RightFoot", rtoes="RightToeBase", lowerback="LowerBack", upperback="Spine",
-    thorax="Spine1", lowerneck="Neck", upperneck="Neck1", head="Head", lclavicle="LeftShoulder",
-    lhumerus="LeftArm", lradius="LeftForeArm", lwrist="LeftHand", lhand="LeftFingerBase",
-    lfingers="LeftHandIndex1", lthumb="LThumb", rclavicle="RightShoulder", rhumerus="RightArm",
-    rradius="RightForeArm", rwrist="RightHand", rhand="RightFingerBase", rfingers="RightHandIndex1",
+    root="Hips",
+    lhipjoint="LHipJoint",
+    lfemur="LeftUpLeg",
+    ltibia="LeftLeg",
+    lfoot="LeftFoot",
+    ltoes="LeftToeBase",
+    rhipjoint="RHipJoint",
+    rfemur="RightUpLeg",
+    rtibia="RightLeg",
+    rfoot="RightFoot",
+    rtoes="RightToeBase",
+    lowerback="LowerBack",
+    upperback="Spine",
+    thorax="Spine1",
+    lowerneck="Neck",
+    upperneck="Neck1",
+    head="Head",
+    lclavicle="LeftShoulder",
+    lhumerus="LeftArm",
+    lradius="LeftForeArm",
+    lwrist="LeftHand",
+    lhand="LeftFingerBase",
+    lfingers="LeftHandIndex1",
+    lthumb="LThumb",
+    rclavicle="RightShoulder",
+    rhumerus="RightArm",
+    rradius="RightForeArm",
+    rwrist="RightHand",
+    rhand="RightFingerBase",
+    rfingers="RightHandIndex1",
     rthumb="RThumb",
 )
 # The BVH converter puts every child of a branching bone at that bone's start: it drops the
@@ -241,8 +264,10 @@ def test_cmu_asfamc_writes_as_bvh(cmu_pair, tmp_path):
     [
         (b"#!OML:ASF t.asf\n" + bytes(range(256)) * 8, "NUL byte at byte offset 16: this is a binary file"),
         (b":DEGREES\n1\nroot \x07\x1b\x9c 1 2\n", "control byte 0x07 at byte offset 16: this is a binary file"),
-        (bytes(range(0x80, 0x100)) * 8,
-         "is not UTF-8 text and 100 % of the bytes are not ASCII: this is a binary file"),
+        (
+            bytes(range(0x80, 0x100)) * 8,
+            "is not UTF-8 text and 100 % of the bytes are not ASCII: this is a binary file",
+        ),
     ],
 )
 def test_binary_files_are_refused_up_front(tmp_path, which, content, words):

@@ -31,8 +31,12 @@ os.kill(os.getpid(), signal.SIGKILL)
 
 def killed_mid_write(target: Path) -> Path:
     """The temporary a process killed while writing ``target`` leaves."""
-    proc = subprocess.run([sys.executable, "-c", _KILLED_MID_WRITE, str(target)], capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    proc = subprocess.run(
+        [sys.executable, "-c", _KILLED_MID_WRITE, str(target)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    )
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     tmp = Path(proc.stdout.strip())
     assert tmp.is_file() and tmp.parent == target.parent and tmp.name.startswith(f".{target.name}.")
@@ -70,8 +74,11 @@ def test_only_dead_writers_temporaries_of_that_target_are_removed(tmp_path):
 @pytest.mark.parametrize("command", ["convert", "extract", "export", "report", "plot"])
 def test_every_writing_command_cleans_its_target(tmp_path, capsys, sample_bvh, command):
     target = {
-        "convert": tmp_path / "walk.bvh", "extract": tmp_path / "out" / "02_01_walk.keys.json",
-        "export": tmp_path / "walk.glb", "report": tmp_path / "walk.html", "plot": tmp_path / "walk.png",
+        "convert": tmp_path / "walk.bvh",
+        "extract": tmp_path / "out" / "02_01_walk.keys.json",
+        "export": tmp_path / "walk.glb",
+        "report": tmp_path / "walk.html",
+        "plot": tmp_path / "walk.png",
     }[command]
     target.parent.mkdir(exist_ok=True)
     left = killed_mid_write(target)

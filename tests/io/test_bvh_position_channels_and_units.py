@@ -43,7 +43,7 @@ def test_makehuman_style_positions_add_to_the_offsets(tmp_path):
     frames = np.zeros((3, 6 * n))
     frames[:, 0:3] = OFFSETS[0]  # the root's translation is absolute, as in MakeHuman's files
     for j in range(1, n):
-        frames[:, 6 * j: 6 * j + 3] = rng.normal(0, 1e-4, (3, 3))  # "0.000001"-style noise
+        frames[:, 6 * j : 6 * j + 3] = rng.normal(0, 1e-4, (3, 3))  # "0.000001"-style noise
     frames[:, 6 * 2 + 5] = 30.0  # a bend, so the pose is not the rest pose
     path = tmp_path / "mh.bvh"
     path.write_text(chain_bvh(OFFSETS, frames))
@@ -71,7 +71,7 @@ def test_bandai_style_positions_replace_the_offsets(tmp_path):
     n = len(OFFSETS)
     frames = np.zeros((2, 6 * n))
     for j in range(n):
-        frames[:, 6 * j: 6 * j + 3] = OFFSETS[j]  # the offset repeated, as Bandai and Brekel do
+        frames[:, 6 * j : 6 * j + 3] = OFFSETS[j]  # the offset repeated, as Bandai and Brekel do
     frames[1, 6 * 3 + 3] = 45.0
     path = tmp_path / "bandai.bvh"
     path.write_text(chain_bvh([(10 * a, 10 * b, 10 * c) for a, b, c in OFFSETS], frames * 10))
@@ -83,17 +83,25 @@ def test_bandai_style_positions_replace_the_offsets(tmp_path):
 
 
 def test_zero_offsets_keep_the_bvh_convention():
-    sk = Skeleton(names=("r", "a"), parents=np.array([-1, 0]), offsets=np.zeros((2, 3)),
-                  channels=(("Xposition", "Yposition", "Zposition"), ("Xposition", "Yposition", "Zposition")))
+    sk = Skeleton(
+        names=("r", "a"),
+        parents=np.array([-1, 0]),
+        offsets=np.zeros((2, 3)),
+        channels=(("Xposition", "Yposition", "Zposition"), ("Xposition", "Yposition", "Zposition")),
+    )
     reading = position_channel_reading(sk, np.array([[0, 0, 0, 1, 2, 3.0]]))
     assert reading is not None and reading["reading"] == "absolute"
-    assert position_channel_reading(dataclasses.replace(sk, channels=(sk.channels[0], ())),
-                                    np.zeros((1, 3))) is None
+    assert position_channel_reading(dataclasses.replace(sk, channels=(sk.channels[0], ())), np.zeros((1, 3))) is None
 
 
 def test_additive_translations_are_offset_plus_channels():
-    sk = Skeleton(names=("r", "a"), parents=np.array([-1, 0]), offsets=np.array([[0, 0, 0], [1, 2, 3.0]]),
-                  channels=((), ("Yposition",)), additive_positions=(False, True))
+    sk = Skeleton(
+        names=("r", "a"),
+        parents=np.array([-1, 0]),
+        offsets=np.array([[0, 0, 0], [1, 2, 3.0]]),
+        channels=((), ("Yposition",)),
+        additive_positions=(False, True),
+    )
     from keyposes.motion import Motion
 
     m = Motion(values=np.array([[0.5]]), frame_time=0.1, skeleton=sk)
@@ -127,12 +135,28 @@ def test_bandai_and_brekel_positions_unchanged(shared_data):
 
 
 def skeleton_of_height(h: float) -> Skeleton:
-    return Skeleton(names=("r", "a"), parents=np.array([-1, 0]), offsets=np.array([[0, 0, 0], [0, h, 0]]),
-                    channels=(("Xrotation",), ("Xrotation",)))
+    return Skeleton(
+        names=("r", "a"),
+        parents=np.array([-1, 0]),
+        offsets=np.array([[0, 0, 0], [0, h, 0]]),
+        channels=(("Xrotation",), ("Xrotation",)),
+    )
 
 
-@pytest.mark.parametrize("extent, unit", [(1.75, "m"), (16.4, "dm"), (5.5, "dm"), (22.0, "dm"), (26.0, "cmu"),
-                                          (44.0, "cmu"), (66.0, "in"), (170.0, "cm"), (1700.0, "mm")])
+@pytest.mark.parametrize(
+    "extent, unit",
+    [
+        (1.75, "m"),
+        (16.4, "dm"),
+        (5.5, "dm"),
+        (22.0, "dm"),
+        (26.0, "cmu"),
+        (44.0, "cmu"),
+        (66.0, "in"),
+        (170.0, "cm"),
+        (1700.0, "mm"),
+    ],
+)
 def test_detected_units(extent, unit):
     assert detect_length_unit(skeleton_of_height(extent))[0] == unit
 
@@ -156,8 +180,14 @@ def test_confidence_and_margin():
 
 
 def test_shared_files_keep_their_units(shared_data):
-    expected = {"cmu": "cmu", "bandai_namco": "cm", "brekel": "cm", "cmu_daz_friendly": "cm",
-                "cmu_3dsmax_friendly": "cmu", "pymo": "in"}
+    expected = {
+        "cmu": "cmu",
+        "bandai_namco": "cm",
+        "brekel": "cm",
+        "cmu_daz_friendly": "cm",
+        "cmu_3dsmax_friendly": "cmu",
+        "pymo": "in",
+    }
     for path in sorted(shared_data.rglob("*.bvh")):
         m = read(path)
         assert m.length_unit == expected[path.parent.name], path

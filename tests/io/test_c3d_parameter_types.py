@@ -34,8 +34,7 @@ def _write(tmp_path, raw, name="clip.c3d"):
     return p
 
 
-@pytest.mark.parametrize("key", ["POINT:USED", "ANALOG:USED", "POINT:DATA_START", "POINT:FRAMES",
-                                 "POINT:LONG_FRAMES"])
+@pytest.mark.parametrize("key", ["POINT:USED", "ANALOG:USED", "POINT:DATA_START", "POINT:FRAMES", "POINT:LONG_FRAMES"])
 @pytest.mark.parametrize("value", HOSTILE)
 def test_a_count_stored_as_a_hostile_real_is_refused_naming_the_parameter_and_offset(tmp_path, key, value):
     raw = bytearray(build_c3d(_points(), analog_words=2, numbers={key: value}))
@@ -65,8 +64,13 @@ def test_counts_stored_as_whole_reals_are_read_like_int16(tmp_path):
     pts = _points(n_frames=6, n_points=4)
     as_int = read_c3d(_write(tmp_path, build_c3d(pts, analog_words=3), "int.c3d"))
     data_start = struct.unpack("<H", build_c3d(pts, analog_words=3)[16:18])[0]
-    raw = bytearray(build_c3d(pts, analog_words=3, numbers={
-        "POINT:USED": 4.0, "ANALOG:USED": 1.0, "POINT:FRAMES": 6.0, "POINT:DATA_START": float(data_start)}))
+    raw = bytearray(
+        build_c3d(
+            pts,
+            analog_words=3,
+            numbers={"POINT:USED": 4.0, "ANALOG:USED": 1.0, "POINT:FRAMES": 6.0, "POINT:DATA_START": float(data_start)},
+        )
+    )
     raw[16:18] = b"\0\0"  # the header's word 0: POINT:DATA_START is read
     as_real = read_c3d(_write(tmp_path, bytes(raw), "real.c3d"))
     np.testing.assert_array_equal(as_real.values, as_int.values)
@@ -113,7 +117,7 @@ def test_a_signalling_nan_in_float_storage_is_a_gap_without_a_warning(tmp_path):
     raw = bytearray(build_c3d(pts))
     data_start = struct.unpack("<H", raw[16:18])[0]
     at = (data_start - 1) * 512 + 16 * 1 + 4  # frame 0, point 1, y
-    raw[at:at + 4] = struct.pack("<I", 0x7FA00000)  # a signalling NaN
+    raw[at : at + 4] = struct.pack("<I", 0x7FA00000)  # a signalling NaN
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         motion = read_c3d(_write(tmp_path, bytes(raw)))
@@ -157,7 +161,9 @@ def test_asf_bones_past_the_limit_are_one_format_error(tmp_path):
     bones = "".join(f"begin\nname b{i}\ndirection 1 0 0\nlength 1\nend\n" for i in range(MAX_JOINTS + 1))
     hierarchy = "".join(f"root b{i}\n" for i in range(MAX_JOINTS + 1))
     asf = tmp_path / "many.asf"
-    asf.write_text(":units\n length 1\n angle deg\n:root\n order TX TY TZ RX RY RZ\n axis XYZ\n"
-                   f":bonedata\n{bones}:hierarchy\nbegin\n{hierarchy}end\n")
+    asf.write_text(
+        ":units\n length 1\n angle deg\n:root\n order TX TY TZ RX RY RZ\n axis XYZ\n"
+        f":bonedata\n{bones}:hierarchy\nbegin\n{hierarchy}end\n"
+    )
     with pytest.raises(FormatError, match=f"more than {MAX_JOINTS} bones"):
         read_asf(asf)

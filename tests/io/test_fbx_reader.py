@@ -32,8 +32,42 @@ EXPECTED = {
     "blender_02_01_keys_optimal.fbx": (120.00047922325778, 344, 38, "+Y", "02_01|02_01"),
 }
 # the key frames the sparse Blender file was cut to (tests/data/fbx/SOURCES.md)
-OPTIMAL_KEYS = [0, 1, 10, 22, 30, 41, 58, 67, 79, 91, 99, 109, 124, 133, 144, 156, 164, 174, 190, 199, 211, 223,
-                231, 241, 255, 264, 272, 282, 291, 299, 309, 325, 332, 343]
+OPTIMAL_KEYS = [
+    0,
+    1,
+    10,
+    22,
+    30,
+    41,
+    58,
+    67,
+    79,
+    91,
+    99,
+    109,
+    124,
+    133,
+    144,
+    156,
+    164,
+    174,
+    190,
+    199,
+    211,
+    223,
+    231,
+    241,
+    255,
+    264,
+    272,
+    282,
+    291,
+    299,
+    309,
+    325,
+    332,
+    343,
+]
 
 
 def test_every_test_file_is_listed_with_its_source():
@@ -157,12 +191,15 @@ def test_no_skeleton_and_no_animation_are_one_line_each(tmp_path):
         read(empty)
 
 
-@pytest.mark.parametrize("data, message", [
-    (b"", "empty file"),
-    (b"Kaydara FBX Binary  \x00\x1a\x00\xe8\x1c\x00\x00" + b"\x05" * 20, "at byte"),
-    (b"\x00\x01\x02 not fbx", "at byte 0: not an FBX file"),
-    (b"FBXHeaderExtension:  {\n\tFBXVersion: 7500\n", ":3: not a readable FBX file: file ends inside"),
-])
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        (b"", "empty file"),
+        (b"Kaydara FBX Binary  \x00\x1a\x00\xe8\x1c\x00\x00" + b"\x05" * 20, "at byte"),
+        (b"\x00\x01\x02 not fbx", "at byte 0: not an FBX file"),
+        (b"FBXHeaderExtension:  {\n\tFBXVersion: 7500\n", ":3: not a readable FBX file: file ends inside"),
+    ],
+)
 def test_malformed_files_are_one_line_errors(tmp_path, data, message):
     p = tmp_path / "bad.fbx"
     p.write_bytes(data)
@@ -202,10 +239,15 @@ def test_missing_extra_from_the_command_line(tmp_path):
         "    def find_spec(self, name, path=None, target=None):\n"
         "        if name == 'pufbx' or name.startswith('pufbx.'):\n"
         "            raise ModuleNotFoundError(name)\n"
-        "sys.meta_path.insert(0, Hide())\n")
+        "sys.meta_path.insert(0, Hide())\n"
+    )
     env = {"PYTHONPATH": f"{hide}:{REPO / 'src'}", "PATH": "/usr/bin:/bin"}
-    out = subprocess.run([sys.executable, "-m", "keyposes", "info", str(DATA / "assimp_huesitos.fbx")],
-                         capture_output=True, text=True, env=env)
+    out = subprocess.run(
+        [sys.executable, "-m", "keyposes", "info", str(DATA / "assimp_huesitos.fbx")],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     assert out.returncode == 1
     assert out.stderr.strip().splitlines()[-1].endswith("pip install 'keyposes[fbx]'")
     assert "Traceback" not in out.stderr
@@ -219,9 +261,16 @@ class _CrashingEngine(fbx.EngineProcess):
     def _start(self):
         if self.crashes:
             self.crashes -= 1
-            return subprocess.Popen([sys.executable, "-c", "import os, signal, sys; sys.stdin.buffer.read(8); "
-                                     "os.kill(os.getpid(), signal.SIGSEGV)"],
-                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+            return subprocess.Popen(
+                [
+                    sys.executable,
+                    "-c",
+                    "import os, signal, sys; sys.stdin.buffer.read(8); os.kill(os.getpid(), signal.SIGSEGV)",
+                ],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.DEVNULL,
+            )
         return super()._start()
 
 
@@ -231,8 +280,11 @@ def test_a_crash_in_the_compiled_reader_is_a_format_error_and_the_next_read_work
     monkeypatch.setattr(fbx, "_engine", engine)
     path = DATA / "assimp_huesitos.fbx"
     try:
-        with pytest.raises(FormatError, match=r"assimp_huesitos.fbx: the compiled FBX reader \(ufbx\) crashed "
-                                              r"\(SIGSEGV\)"):
+        with pytest.raises(
+            FormatError,
+            match=r"assimp_huesitos.fbx: the compiled FBX reader \(ufbx\) crashed "
+            r"\(SIGSEGV\)",
+        ):
             read(path)
         assert read(path).n_frames == 40  # a fresh child
     finally:
@@ -254,7 +306,6 @@ def test_fbx_is_a_read_suffix():
     from keyposes.io import READ_SUFFIXES
 
     assert ".fbx" in READ_SUFFIXES
-
 
 
 @needs_engine

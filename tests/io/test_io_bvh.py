@@ -95,8 +95,10 @@ def test_mixed_endings_tabs_comments_exponents(tmp_path):
 
 
 def test_position_channels_on_children_and_orders(tmp_path):
-    text = TINY.replace("CHANNELS 3 Zrotation Xrotation Yrotation",
-                        "CHANNELS 6 Yrotation Xposition Xrotation Yposition Zposition Zrotation")
+    text = TINY.replace(
+        "CHANNELS 3 Zrotation Xrotation Yrotation",
+        "CHANNELS 6 Yrotation Xposition Xrotation Yposition Zposition Zrotation",
+    )
     text = text.replace("7 8 9\n", "7 8 9 10 11 12\n").replace("9.5\n", "9.5 10.5 11.5 12.5\n")
     m = read_bvh(write_text(tmp_path, text))
     assert m.skeleton.channels[1] == ("Yrotation", "Xposition", "Xrotation", "Yposition", "Zposition", "Zrotation")
@@ -113,11 +115,17 @@ BAD = {
     # name: (transform of TINY, expected line, text expected in the message)
     "unbalanced_missing": (lambda t: t.replace("    }\n  }\n}\n", "    }\n  }\n"), 15, "'}'"),
     "unbalanced_extra": (lambda t: t.replace("}\nMOTION", "}\n}\nMOTION"), 16, "unbalanced"),
-    "unknown_channel": (lambda t: t.replace("Zrotation Xrotation Yrotation", "Zrotation Xrotation Wrotation"), 9,
-                        "Wrotation"),
+    "unknown_channel": (
+        lambda t: t.replace("Zrotation Xrotation Yrotation", "Zrotation Xrotation Wrotation"),
+        9,
+        "Wrotation",
+    ),
     "count_mismatch": (lambda t: t.replace("CHANNELS 3 Zrotation", "CHANNELS 4 Zrotation"), 9, "declares 4"),
-    "wrong_value_count": (lambda t: t.replace("1.5 2.5 3.5 4.5 5.5 6.5 7.5 8.5 9.5\n",
-                                              "1.5 2.5 3.5 4.5 5.5 6.5 7.5 8.5 9.5 10\n"), 20, "expected 9 values"),
+    "wrong_value_count": (
+        lambda t: t.replace("1.5 2.5 3.5 4.5 5.5 6.5 7.5 8.5 9.5\n", "1.5 2.5 3.5 4.5 5.5 6.5 7.5 8.5 9.5 10\n"),
+        20,
+        "expected 9 values",
+    ),
     "non_numeric": (lambda t: t.replace("1 2 3 4 5 6 7 8 9", "1 2 3 4 x5 6 7 8 9"), 19, "'x5'"),
     "nan": (lambda t: t.replace("1.5 2.5 3.5", "1.5 nan 3.5"), 20, "'nan'"),
     "inf": (lambda t: t.replace("1 2 3 4", "1 2 -inf 4"), 19, "'-inf'"),
@@ -153,9 +161,12 @@ def test_bad_line_number_with_crlf_and_comments(tmp_path):
 
 
 def test_empty_and_binary(tmp_path):
-    for name, data, line in [("empty.bvh", b"", 1), ("blank.bvh", b"\n \n", 1),
-                             ("nul.bvh", b"HIERARCHY\nROOT \x00\x01\x02", 2),
-                             ("latin.bvh", b"HIERARCHY\n\nROOT H\xff\xfe", 3)]:
+    for name, data, line in [
+        ("empty.bvh", b"", 1),
+        ("blank.bvh", b"\n \n", 1),
+        ("nul.bvh", b"HIERARCHY\nROOT \x00\x01\x02", 2),
+        ("latin.bvh", b"HIERARCHY\n\nROOT H\xff\xfe", 3),
+    ]:
         path = tmp_path / name
         path.write_bytes(data)
         with pytest.raises(FormatError) as exc:

@@ -82,7 +82,7 @@ def test_intel_float_file_with_missing_marker(tmp_path):
         (lambda raw: b"hello, not a c3d file\n" * 40, "0x50"),
         (lambda raw: bytes(range(256)) * 20, "0x50"),
         (lambda raw: raw[:1] + b"\x55" + raw[2:], "byte offset 1"),
-        (lambda raw: raw[:512 + 3] + b"\x07" + raw[512 + 4:], "processor type"),
+        (lambda raw: raw[: 512 + 3] + b"\x07" + raw[512 + 4 :], "processor type"),
         (lambda raw: raw[:100000], "byte offset 100000: the file ends here, inside frame"),
     ],
     ids=["empty", "text", "garbage", "bad_key", "bad_processor", "truncated"],
@@ -98,7 +98,6 @@ def test_bad_files(shared_data, tmp_path, make, fragment):
 
 
 # --- files assembled byte by byte (tests/c3d_bytes.py), one per problem -----------------
-
 
 
 def _points(n_frames=6, n_points=3, seed=0):
@@ -130,8 +129,9 @@ def test_every_processor_and_storage(tmp_path, processor, storage):
 
 def test_big_endian_equals_its_intel_twin(tmp_path):
     pts = _points(20, 4, seed=3)
-    twins = [read_c3d(_write(tmp_path, build_c3d(pts, processor=p, storage="int"), f"{p}.c3d"))
-             for p in ("intel", "mips")]
+    twins = [
+        read_c3d(_write(tmp_path, build_c3d(pts, processor=p, storage="int"), f"{p}.c3d")) for p in ("intel", "mips")
+    ]
     np.testing.assert_array_equal(twins[0].values, twins[1].values)
     assert twins[0].markers == twins[1].markers and twins[0].fps == twins[1].fps
 
@@ -144,8 +144,18 @@ def test_dec_float_decoding_is_exact():
 
 
 @given(
-    x=st.lists(st.floats(width=32, allow_nan=False, allow_infinity=False, allow_subnormal=False,
-                         min_value=-1.6999999760721821e38, max_value=1.6999999760721821e38), min_size=1, max_size=50)
+    x=st.lists(
+        st.floats(
+            width=32,
+            allow_nan=False,
+            allow_infinity=False,
+            allow_subnormal=False,
+            min_value=-1.6999999760721821e38,
+            max_value=1.6999999760721821e38,
+        ),
+        min_size=1,
+        max_size=50,
+    )
 )
 def test_dec_float_round_trip_property(x):
     # VAX F covers 2.9e-39..1.7e38: every normal IEEE float32 in that range decodes exactly.
@@ -156,8 +166,12 @@ def test_dec_float_round_trip_property(x):
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
-    n_frames=st.integers(1, 12), n_points=st.integers(1, 5), processor=st.sampled_from(["intel", "dec", "mips"]),
-    storage=st.sampled_from(["float", "int"]), analog=st.integers(0, 6), seed=st.integers(0, 2**16),
+    n_frames=st.integers(1, 12),
+    n_points=st.integers(1, 5),
+    processor=st.sampled_from(["intel", "dec", "mips"]),
+    storage=st.sampled_from(["float", "int"]),
+    analog=st.integers(0, 6),
+    seed=st.integers(0, 2**16),
 )
 def test_round_trip_property(tmp_path, n_frames, n_points, processor, storage, analog, seed):
     pts = _points(n_frames, n_points, seed)
@@ -212,8 +226,15 @@ def test_cut_inside_a_frame_is_refused_unless_allowed(tmp_path):
 
 @pytest.mark.parametrize(
     "units, unit, cm, warns",
-    [("mm", "mm", 0.1, False), ("m", "m", 100.0, False), ("mete", "m", 100.0, True), ("millim", "mm", 0.1, True),
-     ("meters", "m", 100.0, False), ("pixels", "unknown", 1.0, True), (None, "mm", 0.1, False)],
+    [
+        ("mm", "mm", 0.1, False),
+        ("m", "m", 100.0, False),
+        ("mete", "m", 100.0, True),
+        ("millim", "mm", 0.1, True),
+        ("meters", "m", 100.0, False),
+        ("pixels", "unknown", 1.0, True),
+        (None, "mm", 0.1, False),
+    ],
 )
 def test_units(tmp_path, units, unit, cm, warns):
     # c3d.org sample15 FP1.C3D and FP2.C3D write POINT:UNITS "mete".
@@ -229,7 +250,7 @@ def test_units(tmp_path, units, unit, cm, warns):
 
 
 def _patch(raw, offset, new):
-    return raw[:offset] + new + raw[offset + len(new):]
+    return raw[:offset] + new + raw[offset + len(new) :]
 
 
 def test_huge_declared_sizes_allocate_nothing(tmp_path):
@@ -237,7 +258,7 @@ def test_huge_declared_sizes_allocate_nothing(tmp_path):
     # and 65535 frames in a file of a few kB, and a parameter claiming 255^7 bytes.
     raw = build_c3d(_points(4, 2), used=0x7FFF, header_frames=0xFFFF, frames_param=-1)
     huge = param("HUGE", 1, 1.0, "intel")
-    huge = huge[:2 + 4 + 2] + bytes([4, 7]) + bytes([255] * 7) + b"\x00" * 8
+    huge = huge[: 2 + 4 + 2] + bytes([4, 7]) + bytes([255] * 7) + b"\x00" * 8
     raw2 = build_c3d(_points(4, 2), extra_params=huge)
     tracemalloc.start()
     try:
@@ -261,8 +282,14 @@ def _offset_of(raw, name: bytes) -> int:
 
 @pytest.mark.parametrize(
     "value, field",
-    [(float("nan"), b"SCALE"), (float("inf"), b"SCALE"), (0.0, b"SCALE"), (float("nan"), b"RATE"),
-     (float("-inf"), b"RATE"), (-100.0, b"RATE")],
+    [
+        (float("nan"), b"SCALE"),
+        (float("inf"), b"SCALE"),
+        (0.0, b"SCALE"),
+        (float("nan"), b"RATE"),
+        (float("-inf"), b"RATE"),
+        (-100.0, b"RATE"),
+    ],
 )
 def test_non_finite_scale_or_rate_refused(tmp_path, value, field):
     raw = build_c3d(_points())
@@ -383,13 +410,17 @@ def test_fixed_seed_fuzz(tmp_path):
     spec = importlib.util.spec_from_file_location("fuzz_c3d", Path(__file__).parents[2] / "tools" / "fuzz_c3d.py")
     fuzz = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(fuzz)
-    seeds = [build_c3d(_points(12, 3, seed=s), processor=p, storage=k, analog_words=a)
-             for s, (p, k, a) in enumerate([("intel", "float", 0), ("dec", "int", 4), ("mips", "float", 2),
-                                            ("dec", "float", 0), ("mips", "int", 0)])]
+    seeds = [
+        build_c3d(_points(12, 3, seed=s), processor=p, storage=k, analog_words=a)
+        for s, (p, k, a) in enumerate(
+            [("intel", "float", 0), ("dec", "int", 4), ("mips", "float", 2), ("dec", "float", 0), ("mips", "int", 0)]
+        )
+    ]
     # a generous per-case limit: a case that hangs is still caught, a loaded machine is not one
     result = fuzz.run(seeds, cases=300, seed=1234, workers=1, timeout=120, memory_mb=1024)
     counts = result["counts"]
     assert sum(counts.values()) == 300
     assert counts["read"] > 0 and counts["format_error"] > 0  # the mutations reach both outcomes
     assert {k: v for k, v in counts.items() if k not in ("read", "format_error")} == dict.fromkeys(
-        ("other", "signal", "timeout", "memory"), 0), result["failures"]
+        ("other", "signal", "timeout", "memory"), 0
+    ), result["failures"]

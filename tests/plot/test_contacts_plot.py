@@ -33,6 +33,8 @@ def test_contacts_figure_artists(sample_motion):
 
 def test_plot_kind_contacts_writes_a_png(tmp_path, sample_bvh, capsys):
     out = tmp_path / "feet.png"
-    assert main(["plot", str(sample_bvh), "--kind", "contacts", "--method", "uniform", "--keys", "12",
-                 "-o", str(out)]) == 0
+    assert (
+        main(["plot", str(sample_bvh), "--kind", "contacts", "--method", "uniform", "--keys", "12", "-o", str(out)])
+        == 0
+    )
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -18,7 +18,8 @@ def test_the_p99_has_one_definition_in_the_report_and_the_errors_figure(sample_m
     assert e.position_p99_cm == pytest.approx(np.percentile(d, 99))  # every joint in every frame
     fig = plot.plot_errors(ex)
     assert f"p99 {e.position_p99_cm:.3g} cm over every joint in every frame" in fig.axes[1].get_title().replace(
-        "\n", " ")
+        "\n", " "
+    )
     html = report.render_report(ex, settings={}, versions={}, figures=False)
     assert "mean and p99 over frames" not in html
     assert "p99 and max are taken over every joint in every frame used" in html
@@ -70,9 +71,17 @@ def test_marker_poses_are_upright_and_not_spaced_by_outliers():
     P = leg[None] + np.stack([t * 1.0, sway, 0 * t], axis=1)[:, None] + rng.normal(0, 0.5, (n, 6, 3))
     P[:, 0] = P[0, 0]  # a marker lost at once and held where it was seen: metres from the rest later
     assert up_axis(P) == 2
-    motion = kp.Motion(values=P.reshape(n, -1) * 10, frame_time=0.01, skeleton=None, source="m.c3d", format="c3d",
-                       length_unit="mm", cm_per_unit=0.1, markers=tuple(f"m{i}" for i in range(6)),
-                       channel_names=tuple(f"m{i}.{a}" for i in range(6) for a in "XYZ"))
+    motion = kp.Motion(
+        values=P.reshape(n, -1) * 10,
+        frame_time=0.01,
+        skeleton=None,
+        source="m.c3d",
+        format="c3d",
+        length_unit="mm",
+        cm_per_unit=0.1,
+        markers=tuple(f"m{i}" for i in range(6)),
+        channel_names=tuple(f"m{i}.{a}" for i in range(6) for a in "XYZ"),
+    )
     ex = kp.extract(motion, kp.Settings(method="uniform", budget=kp.Budget(n_keys=6)))
     ax = plot.plot_poses(ex)
     assert "apart" not in ax.get_xlabel() and ax.get_legend() is None

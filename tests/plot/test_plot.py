@@ -264,8 +264,10 @@ def test_every_kind_draws_its_input(kind, ex, tmp_path):
 
 
 def test_importing_keyposes_pulls_in_no_matplotlib():
-    code = ("import sys, keyposes, keyposes.plot, keyposes.report; "
-            "assert 'matplotlib' not in sys.modules, 'matplotlib imported eagerly'")
+    code = (
+        "import sys, keyposes, keyposes.plot, keyposes.report; "
+        "assert 'matplotlib' not in sys.modules, 'matplotlib imported eagerly'"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -278,9 +280,16 @@ def test_poses_of_a_real_cmu_walk(shared_data):
     motion = io.read(shared_data / "cmu" / "02_01.bvh")
     P = np.asarray(kinematics.joint_positions(motion), dtype=float)[1:] * motion.cm_per_unit
     keys = np.unique(np.round(np.linspace(0, len(P) - 1, 12)).astype(int))
-    ex = make_extraction(P, P + 0.5, keys, method="uniform", joint_names=motion.skeleton.names,
-                         parents=motion.skeleton.parents, source=str(shared_data / "cmu" / "02_01.bvh"),
-                         fps=motion.fps)
+    ex = make_extraction(
+        P,
+        P + 0.5,
+        keys,
+        method="uniform",
+        joint_names=motion.skeleton.names,
+        parents=motion.skeleton.parents,
+        source=str(shared_data / "cmu" / "02_01.bvh"),
+        fps=motion.fps,
+    )
     ax = plot.plot_poses(ex)
     poses = _poses(ax)
     assert len(poses) == 12
@@ -307,14 +316,38 @@ def test_marker_data_draws_points_and_tolerates_gaps():
 
 # --------------------------------------------------------------------------- skeleton conventions
 
-@pytest.mark.parametrize("name, side", [
-    ("LeftUpLeg", "left"), ("RightHand", "right"), ("left_arm", "left"), ("LHipJoint", "left"),
-    ("RThumb", "right"), ("lShldr", "left"), ("rThigh", "right"), ("l_hip", "left"), ("R_Hand", "right"),
-    ("Hand_L", "left"), ("UpperLeg_R", "right"), ("hand.L", "left"), ("foot.r", "right"), ("Bip01 L Thigh", "left"),
-    ("mixamorig:RightArm", "right"), ("lhumerus", "left"), ("rfoot", "right"), ("LEFT_KNEE", "left"),
-    ("Hips", "centre"), ("joint_Root", "centre"), ("LowerBack", "centre"), ("lowerback", "centre"),
-    ("Root", "centre"), ("Spine1", "centre"), ("Head", "centre"), ("LOWERNECK", "centre"),
-])
+
+@pytest.mark.parametrize(
+    "name, side",
+    [
+        ("LeftUpLeg", "left"),
+        ("RightHand", "right"),
+        ("left_arm", "left"),
+        ("LHipJoint", "left"),
+        ("RThumb", "right"),
+        ("lShldr", "left"),
+        ("rThigh", "right"),
+        ("l_hip", "left"),
+        ("R_Hand", "right"),
+        ("Hand_L", "left"),
+        ("UpperLeg_R", "right"),
+        ("hand.L", "left"),
+        ("foot.r", "right"),
+        ("Bip01 L Thigh", "left"),
+        ("mixamorig:RightArm", "right"),
+        ("lhumerus", "left"),
+        ("rfoot", "right"),
+        ("LEFT_KNEE", "left"),
+        ("Hips", "centre"),
+        ("joint_Root", "centre"),
+        ("LowerBack", "centre"),
+        ("lowerback", "centre"),
+        ("Root", "centre"),
+        ("Spine1", "centre"),
+        ("Head", "centre"),
+        ("LOWERNECK", "centre"),
+    ],
+)
 def test_side_conventions(name, side):
     assert body.side(name) == side
 
@@ -389,8 +422,11 @@ def _outside(fig):
                     undrawn |= {id(tick.label1), id(tick.label2)}
     bad = []
     for artist in list(fig.findobj(Text)) + legends:
-        if id(artist) in undrawn or not artist.get_visible() or (
-                isinstance(artist, Text) and not artist.get_text().strip()):
+        if (
+            id(artist) in undrawn
+            or not artist.get_visible()
+            or (isinstance(artist, Text) and not artist.get_text().strip())
+        ):
             continue
         bb = artist.get_window_extent()
         if bb.x0 < -1 or bb.y0 < -1 or bb.x1 > W + 1 or bb.y1 > H + 1:
@@ -481,8 +517,16 @@ def test_marker_poses_sit_over_their_labels_when_the_first_marker_is_held():
     P = P + rng.normal(0, 0.5, (n, 6, 3))
     P[120:, 0] = P[119, 0]  # marker 0 lost half way and held
     keys = np.arange(0, n, 30)
-    held = make_extraction(P, P, keys, method="uniform", joint_names=tuple(f"M{i}" for i in range(6)),
-                           parents=None, position_error=np.zeros(n), channel_error=np.zeros(n))
+    held = make_extraction(
+        P,
+        P,
+        keys,
+        method="uniform",
+        joint_names=tuple(f"M{i}" for i in range(6)),
+        parents=None,
+        position_error=np.zeros(n),
+        channel_error=np.zeros(n),
+    )
     ax = plot.plot_poses(held)
     labels = {int(tx.get_text()): tx.get_position()[0] for tx in ax.texts if tx.get_text().isdigit()}
     slots = sorted(labels.values())

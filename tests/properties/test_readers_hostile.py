@@ -26,8 +26,6 @@ from builders import TINY_BVH as TINY
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
 
 
-
-
 def bvh(tmp_path, text, name="t.bvh"):
     path = tmp_path / name
     path.write_bytes(text.encode("utf-8"))
@@ -54,14 +52,16 @@ def refused(path_or_call, line, fragment=""):
 # --- the shared number parsers -----------------------------------------------------------
 
 
-@pytest.mark.parametrize("token", ["1e309", "-1e309", "nan", "inf", "-Infinity", "9_37216", "٣", "１", "1,5", "",
-                                   "0x10", "1e", "+"])
+@pytest.mark.parametrize(
+    "token", ["1e309", "-1e309", "nan", "inf", "-Infinity", "9_37216", "٣", "１", "1,5", "", "0x10", "1e", "+"]
+)
 def test_parse_float_refuses(token):
     assert parse_float(token) is None
 
 
-@pytest.mark.parametrize("token, value", [("-1", -1.0), ("+.5", 0.5), ("2.", 2.0), ("1e-3", 1e-3), ("1E+2", 100.0),
-                                          ("1e-400", 0.0)])
+@pytest.mark.parametrize(
+    "token, value", [("-1", -1.0), ("+.5", 0.5), ("2.", 2.0), ("1e-3", 1e-3), ("1E+2", 100.0), ("1e-400", 0.0)]
+)
 def test_parse_float_accepts(token, value):
     assert parse_float(token) == value
 
@@ -174,11 +174,14 @@ def test_extra_motion_lines_read_the_declared_frames_and_warn(tmp_path):
 
 
 def chain_asf(n: int) -> str:
-    bones = "".join(f"  begin\n     name b{i}\n     direction 0 1 0\n     length 1\n     axis 0 0 0 XYZ\n  end\n"
-                    for i in range(n))
+    bones = "".join(
+        f"  begin\n     name b{i}\n     direction 0 1 0\n     length 1\n     axis 0 0 0 XYZ\n  end\n" for i in range(n)
+    )
     hierarchy = "    root b0\n" + "".join(f"    b{i} b{i + 1}\n" for i in range(n - 1))
-    return (":units\n  length 0.45\n:root\n   order TX TY TZ RX RY RZ\n   axis XYZ\n   position 0 0 0\n"
-            "   orientation 0 0 0\n:bonedata\n" + bones + ":hierarchy\n  begin\n" + hierarchy + "  end\n")
+    return (
+        ":units\n  length 0.45\n:root\n   order TX TY TZ RX RY RZ\n   axis XYZ\n   position 0 0 0\n"
+        "   orientation 0 0 0\n:bonedata\n" + bones + ":hierarchy\n  begin\n" + hierarchy + "  end\n"
+    )
 
 
 def test_long_asf_bone_chain_is_a_format_error_not_a_recursion_error(tmp_path):
@@ -256,8 +259,15 @@ def test_fuzz_short_run_finds_only_clean_reads_and_format_errors():
     # ../shared runs every case too.
     import fuzz_readers
 
-    summary = fuzz_readers.run(["bvh", "asfamc", "c3d"], cases=300, seed=11, jobs=2, timeout=120, memory_mb=2048,
-                               generators=("mutation", "structure"))
+    summary = fuzz_readers.run(
+        ["bvh", "asfamc", "c3d"],
+        cases=300,
+        seed=11,
+        jobs=2,
+        timeout=120,
+        memory_mb=2048,
+        generators=("mutation", "structure"),
+    )
     for name in ("bvh", "asfamc", "c3d", "bvh:structure", "asfamc:structure", "c3d:structure"):
         s = summary[name]
         assert s["cases"] == 300 and s["clean"] + s["format_error"] == 300, (name, s)

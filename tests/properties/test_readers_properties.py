@@ -27,8 +27,32 @@ from builders import TINY_ASF as ASF
 
 SETTINGS = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 CHANNELS = ["Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation"]
-HOSTILE = ["1e309", "nan", "-inf", "٣", "１", "9_3", "9" * 400, "", "{", "}", "JOINT", "End Site", "MOTION", "\x00",
-           "\u00a0", "ROOT", "OFFSET", "CHANNELS 2", "Frames: 1", "#", "é", "1e-400", "\r", "\n"]
+HOSTILE = [
+    "1e309",
+    "nan",
+    "-inf",
+    "٣",
+    "１",
+    "9_3",
+    "9" * 400,
+    "",
+    "{",
+    "}",
+    "JOINT",
+    "End Site",
+    "MOTION",
+    "\x00",
+    "\u00a0",
+    "ROOT",
+    "OFFSET",
+    "CHANNELS 2",
+    "Frames: 1",
+    "#",
+    "é",
+    "1e-400",
+    "\r",
+    "\n",
+]
 
 _TMP = Path(tempfile.mkdtemp(prefix="keyposes-prop-"))
 
@@ -57,7 +81,7 @@ def outcome(files: dict[str, bytes]):
 
 number = st.one_of(
     st.floats(allow_nan=False, allow_infinity=False, width=64).map(repr),
-    st.integers(-10**6, 10**6).map(str),
+    st.integers(-(10**6), 10**6).map(str),
     st.sampled_from(["0", "-0", "+1", ".5", "2.", "1e3", "-1.5E-2"]),
 )
 token = st.one_of(number, number, number, st.sampled_from(HOSTILE))
@@ -96,8 +120,10 @@ def bvh_file(draw):
     rows = []
     for _ in range(n_frames):
         row = [draw(token) for _ in range(n_channels)]
-        valid &= all(_is_number(t) and (_length_ok(t) if length else abs(float(t)) <= MAX_ANGLE_DEG)
-                     for t, length in zip(row, is_length, strict=True))
+        valid &= all(
+            _is_number(t) and (_length_ok(t) if length else abs(float(t)) <= MAX_ANGLE_DEG)
+            for t, length in zip(row, is_length, strict=True)
+        )
         rows.append(row)
         lines.append(" ".join(row))
     valid &= declared == n_frames and n_channels > 0
@@ -129,7 +155,7 @@ def test_generated_bvh_is_read_exactly_or_refused(case):
 
 
 TINY_BVH = (Path(__file__).resolve().parents[2] / "tools" / "fuzz_readers.py").read_text()
-TINY_BVH = TINY_BVH[TINY_BVH.index('TINY_BVH = """') + 14:]
+TINY_BVH = TINY_BVH[TINY_BVH.index('TINY_BVH = """') + 14 :]
 TINY_BVH = TINY_BVH[: TINY_BVH.index('"""')]
 
 
@@ -143,9 +169,9 @@ def mutated(draw, text: str):
         if kind == "insert":
             data = data[:at] + piece + data[at:]
         elif kind == "replace":
-            data = data[:at] + piece + data[at + len(piece):]
+            data = data[:at] + piece + data[at + len(piece) :]
         else:
-            data = data[:at] + data[at + draw(st.integers(1, 20)):]
+            data = data[:at] + data[at + draw(st.integers(1, 20)) :]
     return data.encode("utf-8", "surrogatepass")
 
 
@@ -153,8 +179,6 @@ def mutated(draw, text: str):
 @given(mutated(TINY_BVH))
 def test_mutated_bvh_is_read_or_refused(data):
     outcome({".bvh": data})
-
-
 
 
 @SETTINGS

@@ -19,8 +19,9 @@ POS = ("Xposition", "Yposition", "Zposition")
 
 
 def three_joint_motion(n=30, seed=0):
-    sk = Skeleton(("hips", "leg", "foot"), np.array([-1, 0, 1]), [[0, 0, 0], [0, -9, 1], [0, -8, 2]],
-                  [POS + ROT, ROT, ROT])
+    sk = Skeleton(
+        ("hips", "leg", "foot"), np.array([-1, 0, 1]), [[0, 0, 0], [0, -9, 1], [0, -8, 2]], [POS + ROT, ROT, ROT]
+    )
     rng = np.random.default_rng(seed)
     return Motion(values=np.cumsum(rng.normal(0, 12, (n, 12)), axis=0), frame_time=1 / 120, skeleton=sk)
 

@@ -106,7 +106,9 @@ def test_script_json_round_trips_and_closes_nothing():
 
 
 def _summary_rows(page):
-    section = page[page.index('<section id="summary">'):page.index("</section>", page.index('<section id="summary">'))]
+    section = page[
+        page.index('<section id="summary">') : page.index("</section>", page.index('<section id="summary">'))
+    ]
     rows = re.findall(r'<tr class="[^"]*summary-row[^"]*" data-clip="([^"]*)">(.*?)</tr>', section, re.S)
     out = []
     for clip, body in rows:
@@ -135,19 +137,22 @@ def test_summary_is_worst_clip_first_with_frame_and_joint(page, clips):
 
 
 def test_every_method_is_in_the_clip_table_best_first(page, clips):
-    section = page[page.index('<section class="clip"'):]
-    section = section[:section.index("</section>")]
-    table = section[section.index("<table>"):section.index("</table>")]
+    section = page[page.index('<section class="clip"') :]
+    section = section[: section.index("</section>")]
+    table = section[section.index("<table>") : section.index("</table>")]
     methods = re.findall(r"<tr class=\"(?:best)?\" data-clip=\"[^\"]*\"><td>([^<]*)</td>", table)
     assert sorted(methods) == sorted(clips[0].results)
-    maes = [float(re.sub(r"<[^>]+>", "", row[3])) for row in
-            (re.findall(r"<td[^>]*>(.*?)</td>", r)
-             for r in re.findall(r"<tr class=\"(?:best)?\".*?</tr>", table, re.S))]
+    maes = [
+        float(re.sub(r"<[^>]+>", "", row[3]))
+        for row in (
+            re.findall(r"<td[^>]*>(.*?)</td>", r) for r in re.findall(r"<tr class=\"(?:best)?\".*?</tr>", table, re.S)
+        )
+    ]
     assert maes == sorted(maes)
 
 
 def test_settings_and_versions_are_shown_escaped(page):
-    section = page[page.index('<section id="settings">'):]
+    section = page[page.index('<section id="settings">') :]
     assert "embedding" in section and "tsne" in section and np.__version__ in section
     assert "&lt;b&gt;bold?&lt;/b&gt;" in section and "<b>bold" not in page
 
@@ -194,7 +199,8 @@ def test_write_report_is_atomic_and_checks_the_suffix(tmp_path, clips):
     path = tmp_path / "out" / "report.html"
     assert report.write_report(clips[:1], path, settings={}, versions={}, figures=False, generated="g") == path
     assert path.read_text(encoding="utf-8") == report.render_report(
-        clips[:1], settings={}, versions={}, figures=False, generated="g")
+        clips[:1], settings={}, versions={}, figures=False, generated="g"
+    )
     assert [p.name for p in path.parent.iterdir()] == ["report.html"]
     with pytest.raises(ValueError, match="html"):
         report.write_report(clips[:1], tmp_path / "report.png", settings={}, versions={}, figures=False)
@@ -218,11 +224,21 @@ def test_marker_player_follows_the_markers_not_a_held_one():
     # marker 0, and stopped with it. It follows the markers' median now.
     n = 200
     t = np.arange(n, dtype=float)
-    P = np.stack([np.zeros(6), np.linspace(2, 40, 6), np.zeros(6)], axis=1)[None] + \
-        np.stack([t, 0 * t, 0 * t], axis=1)[:, None]  # y up, walking along x, 1 cm a frame
+    P = (
+        np.stack([np.zeros(6), np.linspace(2, 40, 6), np.zeros(6)], axis=1)[None]
+        + np.stack([t, 0 * t, 0 * t], axis=1)[:, None]
+    )  # y up, walking along x, 1 cm a frame
     P[100:, 0] = P[99, 0]  # marker 0 lost half way and held
-    ex = make_extraction(P, P, [0, 50, 100, 150, n - 1], method="uniform", joint_names=tuple(f"M{i}" for i in range(6)),
-                         parents=None, position_error=np.zeros(n), channel_error=np.zeros(n))
+    ex = make_extraction(
+        P,
+        P,
+        [0, 50, 100, 150, n - 1],
+        method="uniform",
+        joint_names=tuple(f"M{i}" for i in range(6)),
+        parents=None,
+        position_error=np.zeros(n),
+        channel_error=np.zeros(n),
+    )
     data = report.player_data(ex)
     root_x = np.asarray(data["root"]).reshape(-1, 2)[:, 0] / 10.0  # tenths of a cm
     frames = np.asarray(data["frames"])

@@ -18,8 +18,16 @@ from builders import HOSTILE_SOURCE, hostile_joints, marker_extraction, syntheti
 pytestmark = pytest.mark.browser
 
 CHROMIUM = os.environ.get("KEYPOSES_CHROMIUM", "/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 @pytest.fixture(scope="module")
@@ -33,12 +41,21 @@ def browser_page(tmp_path_factory):
         synthetic_extraction(n_frames=240, source="b/plain.bvh"),
         marker_extraction(),  # no skeleton, gaps
     ]
-    path = report.write_report(clips, tmp / "report.html", settings={"n_keys": 16}, versions={"keyposes": "test"},
-                               figures=False, max_player_frames=100)
+    path = report.write_report(
+        clips,
+        tmp / "report.html",
+        settings={"n_keys": 16},
+        versions={"keyposes": "test"},
+        figures=False,
+        max_player_frames=100,
+    )
     events = {"console": [], "failed": [], "requests": []}
     with sync_api.sync_playwright() as pw:
         context = pw.chromium.launch_persistent_context(
-            str(tmp / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS,
+            str(tmp / "profile"),
+            executable_path=CHROMIUM,
+            headless=True,
+            args=ARGS,
             viewport={"width": 1200, "height": 900},
         )
         try:

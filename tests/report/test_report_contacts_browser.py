@@ -16,8 +16,16 @@ from builders import marker_extraction, synthetic_extraction
 pytestmark = pytest.mark.browser
 
 CHROMIUM = os.environ.get("KEYPOSES_CHROMIUM", "/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 @pytest.fixture(scope="module")
@@ -27,13 +35,18 @@ def page_and_clips(tmp_path_factory):
         pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install -y chromium, or set KEYPOSES_CHROMIUM)")
     tmp = tmp_path_factory.mktemp("contacts_browser")
     clips = [synthetic_extraction(n_frames=240, source="walk/feet.bvh"), marker_extraction()]
-    path = report.write_report(clips, tmp / "report.html", settings={}, versions={"keyposes": "test"},
-                               figures=False, max_player_frames=100)
+    path = report.write_report(
+        clips, tmp / "report.html", settings={}, versions={"keyposes": "test"}, figures=False, max_player_frames=100
+    )
     errors = []
     with sync_api.sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(str(tmp / "profile"), executable_path=CHROMIUM,
-                                                        headless=True, args=ARGS,
-                                                        viewport={"width": 1200, "height": 900})
+        context = pw.chromium.launch_persistent_context(
+            str(tmp / "profile"),
+            executable_path=CHROMIUM,
+            headless=True,
+            args=ARGS,
+            viewport={"width": 1200, "height": 900},
+        )
         try:
             page = context.new_page()
             page.on("pageerror", lambda e: errors.append(str(e)))
@@ -52,8 +65,7 @@ def test_lanes_hold_every_span_on_the_key_axis(page_and_clips):
     c = clip_contacts(ex.clip)
     player = page.locator("section.clip", has_text="feet.bvh").locator(".kp-player")
     lanes = player.locator(".kp-lane")
-    assert [lanes.nth(i).get_attribute("data-lane") for i in range(lanes.count())] == [
-        *c.names, "jump apexes", "holds"]
+    assert [lanes.nth(i).get_attribute("data-lane") for i in range(lanes.count())] == [*c.names, "jump apexes", "holds"]
     n = ex.clip.n_frames
     tl = player.locator(".kp-timeline").bounding_box()
     inner = player.locator(".kp-errcanvas").bounding_box()  # the timeline's inside (its border excluded)

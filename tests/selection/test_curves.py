@@ -100,7 +100,7 @@ def test_extrema_of_a_sine_are_its_peaks_and_troughs():
 
 def test_extrema_of_a_bump_curve_with_known_prominences():
     t = np.arange(300.0)
-    y = 3 * np.exp(-((t - 80) / 12) ** 2) + 1 * np.exp(-((t - 200) / 12) ** 2)
+    y = 3 * np.exp(-(((t - 80) / 12) ** 2)) + 1 * np.exp(-(((t - 200) / 12) ** 2))
     frames, prominence = candidates(y, kinds=("extrema",), min_gap=1, **FRAMES)
     assert frames.size == 5 and frames[[0, 1, 3, 4]].tolist() == [0, 80, 200, 299]
     assert 120 <= frames[2] <= 160  # the valley floor between the bumps
@@ -131,7 +131,7 @@ def test_dithering_near_zero_gives_weak_crossings():
 def test_fusing_keeps_the_more_prominent_candidate():
     t = np.arange(200.0)
     # a tall peak at 100 and a small one at 108: within a 10-frame gap only 100 survives
-    y = 3 * np.exp(-((t - 100) / 2) ** 2) + 0.5 * np.exp(-((t - 108) / 1.5) ** 2)
+    y = 3 * np.exp(-(((t - 100) / 2) ** 2)) + 0.5 * np.exp(-(((t - 108) / 1.5) ** 2))
     loose, _ = candidates(y, kinds=("extrema",), min_gap=1, **FRAMES)
     fused, _ = candidates(y, kinds=("extrema",), min_gap=10, **FRAMES)
     assert {100, 108} <= set(loose.tolist())

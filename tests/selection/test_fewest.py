@@ -27,8 +27,9 @@ def test_keys_meet_the_budget_and_a_looser_budget_needs_fewer(channels, search):
     n = channels.shape[0]
     counts = []
     for limit in (0.5, 1.0, 3.0):
-        keys = fewest.fewest_keys(lambda k: greedy.greedy_keys(channels, k), lambda k: mae(channels, k),
-                                  limit, n_max=n, search=search)
+        keys = fewest.fewest_keys(
+            lambda k: greedy.greedy_keys(channels, k), lambda k: mae(channels, k), limit, n_max=n, search=search
+        )
         assert mae(channels, keys) <= limit
         assert keys[0] == 0 and keys[-1] == n - 1
         # one key fewer fails (bisect: it was examined; scan: every smaller count failed)

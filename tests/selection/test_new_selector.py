@@ -110,8 +110,11 @@ def test_extract_with_the_option(toy, capsys, sample_bvh):
 
 def test_extract_with_the_embedding_and_its_option(toy, capsys, sample_bvh):
     one = json.loads(run(capsys, "extract", sample_bvh, "--embedding", "toy", "--keys", "12", "--json", "--quiet"))
-    two = json.loads(run(capsys, "extract", sample_bvh, "--embedding", "toy", "--toy-scale", "2", "--keys", "12",
-                         "--json", "--quiet"))
+    two = json.loads(
+        run(
+            capsys, "extract", sample_bvh, "--embedding", "toy", "--toy-scale", "2", "--keys", "12", "--json", "--quiet"
+        )
+    )
     assert one["method"] == "curves" and one["embedding"] == "toy" and one["n_keys"] == 12
     assert two["params"]["embedding"] == {"method": "toy", "n_components": 3, "scale": 2.0, "standardize": False}
     assert two["keys"] == one["keys"]  # the curves' extrema do not move when the coordinates are scaled
@@ -125,22 +128,57 @@ def test_values_outside_the_declared_range_are_refused(toy, capsys, sample_bvh):
 
 
 def test_compare_takes_its_own_count_from_it(toy, capsys, sample_bvh):
-    out = run(capsys, "compare", sample_bvh, "--methods", "toy,uniform,optimal,curves", "--embeddings", "toy",
-              "--json", "--quiet")
+    out = run(
+        capsys,
+        "compare",
+        sample_bvh,
+        "--methods",
+        "toy,uniform,optimal,curves",
+        "--embeddings",
+        "toy",
+        "--json",
+        "--quiet",
+    )
     (clip,) = json.loads(out)["clips"]
     assert set(clip["results"]) == {"toy", "curves:toy", "uniform", "optimal"}
     assert {r["n_keys"] for r in clip["results"].values()} == {len(range(0, 343, 20)) + 1}
 
 
 def test_batch(toy, capsys, sample_bvh, tmp_path):
-    out = run(capsys, "batch", sample_bvh, "--method", "toy", "--toy-step", "40", "--rate", "0.05", "--out",
-              tmp_path / "a", "--json", "--quiet")
+    out = run(
+        capsys,
+        "batch",
+        sample_bvh,
+        "--method",
+        "toy",
+        "--toy-step",
+        "40",
+        "--rate",
+        "0.05",
+        "--out",
+        tmp_path / "a",
+        "--json",
+        "--quiet",
+    )
     summary = json.loads(out)
     assert summary["n_failed"] == 0 and summary["n_keys"] == 17
     rec = json.loads((tmp_path / "a" / "02_01_walk.keys.json").read_text())
     assert rec["method"] == "toy" and rec["settings"]["selector_options"] == {"step": 40}
-    out = run(capsys, "batch", sample_bvh, "--embedding", "toy", "--toy-scale", "3", "--keys", "10", "--out",
-              tmp_path / "b", "--json", "--quiet")
+    out = run(
+        capsys,
+        "batch",
+        sample_bvh,
+        "--embedding",
+        "toy",
+        "--toy-scale",
+        "3",
+        "--keys",
+        "10",
+        "--out",
+        tmp_path / "b",
+        "--json",
+        "--quiet",
+    )
     assert json.loads(out)["n_failed"] == 0
     rec = json.loads((tmp_path / "b" / "02_01_walk.keys.json").read_text())
     assert rec["embedding"] == "toy" and rec["params"]["embedding"]["scale"] == 3.0
@@ -149,8 +187,20 @@ def test_batch(toy, capsys, sample_bvh, tmp_path):
 def test_report(toy, capsys, sample_bvh, tmp_path):
     pytest.importorskip("matplotlib")
     out = tmp_path / "r.html"
-    run(capsys, "report", sample_bvh, "--methods", "toy,uniform,curves", "--embeddings", "toy", "--keys", "12",
-        "-o", out, "--quiet")
+    run(
+        capsys,
+        "report",
+        sample_bvh,
+        "--methods",
+        "toy,uniform,curves",
+        "--embeddings",
+        "toy",
+        "--keys",
+        "12",
+        "-o",
+        out,
+        "--quiet",
+    )
     text = out.read_text()
     assert ">toy<" in text and "curves:toy" in text
 

@@ -17,9 +17,14 @@ def rotation_clip(rotvecs):
     rotvecs = np.asarray(rotvecs, dtype=np.float64)
     n, j, _ = rotvecs.shape
     q = Rotation.from_rotvec(rotvecs.reshape(-1, 3)).as_quat().reshape(n, j, 4)[..., [3, 0, 1, 2]]
-    return Clip(channels=np.degrees(rotvecs.reshape(n, -1)), rotation_columns=np.ones(3 * j, bool),
-                positions=np.zeros((n, j, 3)), quaternions=q,
-                joint_names=tuple(f"j{i}" for i in range(j)), fps=30.0)
+    return Clip(
+        channels=np.degrees(rotvecs.reshape(n, -1)),
+        rotation_columns=np.ones(3 * j, bool),
+        positions=np.zeros((n, j, 3)),
+        quaternions=q,
+        joint_names=tuple(f"j{i}" for i in range(j)),
+        fps=30.0,
+    )
 
 
 def test_distance_is_the_rotation_angle():
@@ -35,8 +40,9 @@ def test_distance_is_the_rotation_angle():
     assert quaternion.frame_distance(flipped, 0, 1) == pytest.approx(np.pi / 2)
     w = quaternion.joint_weights([-1, 0], falloff=0.25)
     np.testing.assert_allclose(w, [1.0, 0.25])
-    assert quaternion.frame_distance(clip, 0, 2, weights="hierarchy", parents=[-1, 0], falloff=0.25) \
-        == pytest.approx(1.25 * np.pi / 3)
+    assert quaternion.frame_distance(clip, 0, 2, weights="hierarchy", parents=[-1, 0], falloff=0.25) == pytest.approx(
+        1.25 * np.pi / 3
+    )
 
 
 def test_picks_the_frame_where_a_rotation_changes_abruptly():

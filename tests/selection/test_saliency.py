@@ -14,8 +14,14 @@ from builders import keys_by
 def trajectory_clip(points, fps=30.0):
     points = np.asarray(points, dtype=np.float64)
     positions = points[:, None, :]
-    return Clip(channels=points.copy(), rotation_columns=np.zeros(3, bool), positions=positions,
-                quaternions=None, joint_names=("marker",), fps=fps)
+    return Clip(
+        channels=points.copy(),
+        rotation_columns=np.zeros(3, bool),
+        positions=positions,
+        quaternions=None,
+        joint_names=("marker",),
+        fps=fps,
+    )
 
 
 def zigzag(corners, n_frames):

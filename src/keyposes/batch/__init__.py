@@ -82,12 +82,25 @@ from keyposes.settings import Settings
 from keyposes.versions import version
 
 __all__ = [
-    "MOTION_SUFFIXES", "BatchRun", "ClipRecord", "Failure", "Found", "Record", "Skipped", "find_inputs",
-    "find_motion_files", "one_thread_per_clip", "run_batch", "run_clip", "run_identity",
+    "MOTION_SUFFIXES",
+    "BatchRun",
+    "ClipRecord",
+    "Failure",
+    "Found",
+    "Record",
+    "Skipped",
+    "find_inputs",
+    "find_motion_files",
+    "one_thread_per_clip",
+    "run_batch",
+    "run_clip",
+    "run_identity",
 ]
 
 _KINDS: tuple[tuple[type[BaseException], str], ...] = (
-    (FormatError, "format-error"), (SettingsError, "settings-error"), (OSError, "os-error"),
+    (FormatError, "format-error"),
+    (SettingsError, "settings-error"),
+    (OSError, "os-error"),
 )
 
 
@@ -101,8 +114,14 @@ def _one_line(exc: BaseException) -> str:
     return text if isinstance(exc, (FormatError, SettingsError)) else f"{type(exc).__name__}: {text}"
 
 
-def run_clip(path: str, out: str | None, settings: Settings, reading: Mapping[str, Any],
-             entry: Selector | None = None, embedder: Embedding | None = None) -> ClipRecord | Failure:
+def run_clip(
+    path: str,
+    out: str | None,
+    settings: Settings,
+    reading: Mapping[str, Any],
+    entry: Selector | None = None,
+    embedder: Embedding | None = None,
+) -> ClipRecord | Failure:
     """One task: read ``path``, extract, write the record to ``out``; never raises an
     ``Exception`` (a failure is returned as a record).
 
@@ -118,13 +137,16 @@ def run_clip(path: str, out: str | None, settings: Settings, reading: Mapping[st
         ``row`` is :data:`~keyposes.result.BATCH_COLUMNS`.
     """
     t0 = time.perf_counter()
-    with using({} if entry is None else {settings.method: entry}), \
-            using_embeddings({} if embedder is None else {settings.embedding: embedder}):
+    with (
+        using({} if entry is None else {settings.method: entry}),
+        using_embeddings({} if embedder is None else {settings.embedding: embedder}),
+    ):
         return _run_clip(path, out, settings, reading, t0)
 
 
-def _run_clip(path: str, out: str | None, settings: Settings, reading: Mapping[str, Any],
-              t0: float) -> ClipRecord | Failure:
+def _run_clip(
+    path: str, out: str | None, settings: Settings, reading: Mapping[str, Any], t0: float
+) -> ClipRecord | Failure:
     from keyposes.outputs import dumps  # JSON that refuses NaN
 
     try:
@@ -145,15 +167,26 @@ def _run_clip(path: str, out: str | None, settings: Settings, reading: Mapping[s
         kind = next((k for t, k in _KINDS if isinstance(exc, t)), "exception")
         return failure(path, kind, _one_line(exc), time.perf_counter() - t0)
     row = result.row()
-    return ClipRecord(path, "ok", out, sha, tuple(int(k) for k in result.keys), {k: row[k] for k in BATCH_COLUMNS},
-                      seconds=round(time.perf_counter() - t0, 4))
+    return ClipRecord(
+        path,
+        "ok",
+        out,
+        sha,
+        tuple(int(k) for k in result.keys),
+        {k: row[k] for k in BATCH_COLUMNS},
+        seconds=round(time.perf_counter() - t0, 4),
+    )
 
 
 def run_identity(settings: Settings, reading: Mapping[str, Any]) -> dict[str, Any]:
     """What makes two runs the same: settings, reading options and keyposes version."""
-    return {"keyposes": version(), "settings": settings.to_dict(),
-            "reading": {k: (None if v is None else str(v) if k in ("asf", "body_model") else v)
-                        for k, v in sorted(reading.items())}}
+    return {
+        "keyposes": version(),
+        "settings": settings.to_dict(),
+        "reading": {
+            k: (None if v is None else str(v) if k in ("asf", "body_model") else v) for k, v in sorted(reading.items())
+        },
+    }
 
 
 def _resumed(path: Path, out: Path, settings: Settings, reading: Mapping[str, Any]) -> ClipRecord | None:
@@ -170,8 +203,15 @@ def _resumed(path: Path, out: Path, settings: Settings, reading: Mapping[str, An
         row = Result.from_json(rec).row()
     except (OSError, ValueError, KeyError, TypeError):
         return None  # missing, cut, changed or foreign: run it again
-    return ClipRecord(str(path), "resumed", str(out), sha, tuple(rec["keys"]), {k: row[k] for k in BATCH_COLUMNS},
-                      reason="resumed: its record is complete, for this input (SHA-256) and these settings")
+    return ClipRecord(
+        str(path),
+        "resumed",
+        str(out),
+        sha,
+        tuple(rec["keys"]),
+        {k: row[k] for k in BATCH_COLUMNS},
+        reason="resumed: its record is complete, for this input (SHA-256) and these settings",
+    )
 
 
 @dataclass(frozen=True)
@@ -195,12 +235,16 @@ def _prepare(out_dir: Path, identity: dict[str, Any], digest: str, overwrite: bo
             diff.append("reading options")
         if old.get("keyposes") != identity["keyposes"]:
             diff.append("keyposes version")
-        raise SettingsError(f"{out_dir} holds a run with other settings ({', '.join(diff) or 'settings'} differ); "
-                            "give another --out, or --overwrite to replace it")
+        raise SettingsError(
+            f"{out_dir} holds a run with other settings ({', '.join(diff) or 'settings'} differ); "
+            "give another --out, or --overwrite to replace it"
+        )
     earlier = previous_outputs(out_dir)
     if old is None and earlier and not overwrite:
-        raise SettingsError(f"{out_dir} holds keyposes outputs without a manifest ({earlier[0].name}); "
-                            "give another --out, or --overwrite to replace them")
+        raise SettingsError(
+            f"{out_dir} holds keyposes outputs without a manifest ({earlier[0].name}); "
+            "give another --out, or --overwrite to replace them"
+        )
     if overwrite:
         for p in earlier:
             p.unlink()
@@ -356,14 +400,21 @@ def run_batch(
     earlier = (read_manifest(out_dir) or {}).get("outputs") if not overwrite else None
     outs = output_paths(list(inputs.files), out_dir, earlier if isinstance(earlier, dict) else None)
     decided = dict(earlier) if isinstance(earlier, dict) else {}
-    decided.update((os.path.abspath(p), o.relative_to(out_dir).as_posix())
-                   for p, o in zip(inputs.files, outs, strict=True))
+    decided.update(
+        (os.path.abspath(p), o.relative_to(out_dir).as_posix()) for p, o in zip(inputs.files, outs, strict=True)
+    )
     ledger = Ledger(out_dir / LEDGER)  # before the manifest says "running": a link there is refused first
     started = time.time()
     executor = "dask " + scheduler if scheduler else "in process" if in_process else f"{jobs} worker process(es)"
-    manifest: dict[str, Any] = {**identity, "settings_sha256": digest, "status": "running", "executor": executor,
-                                "started": started, "inputs": [str(p) for p in inputs.files],
-                                "outputs": dict(sorted(decided.items()))}
+    manifest: dict[str, Any] = {
+        **identity,
+        "settings_sha256": digest,
+        "status": "running",
+        "executor": executor,
+        "started": started,
+        "inputs": [str(p) for p in inputs.files],
+        "outputs": dict(sorted(decided.items())),
+    }
     atomic_write_text(out_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n")
     builder = SummaryBuilder()
     interrupted = False
@@ -387,8 +438,14 @@ def run_batch(
         for i, (p, o) in enumerate(zip(inputs.files, outs, strict=True)):
             link = linked_folder(out_dir, o)
             if link is not None:
-                note(failure(str(p), "os-error", f"{link} is a symbolic link to a folder: records are written only "
-                                                 f"inside {out_dir}, never through a link"))
+                note(
+                    failure(
+                        str(p),
+                        "os-error",
+                        f"{link} is a symbolic link to a folder: records are written only "
+                        f"inside {out_dir}, never through a link",
+                    )
+                )
                 continue
             done = _resumed(p, o, settings, reading) if resume and o.exists() else None
             if done is not None:
@@ -429,12 +486,19 @@ def run_batch(
                 builder.counts["not_started"] = len(remaining)
             cleaned += clean_temporary_files(out_dir)  # a worker killed mid-write leaves one
             status = "interrupted" if interrupted else "complete"
-            summary = {"status": status, **builder.to_json(), "cleaned_temporary_files": [str(p) for p in cleaned],
-                       "seconds": round(time.time() - started, 3), **identity}
+            summary = {
+                "status": status,
+                **builder.to_json(),
+                "cleaned_temporary_files": [str(p) for p in cleaned],
+                "seconds": round(time.time() - started, 3),
+                **identity,
+            }
             from keyposes.outputs import dumps
 
-            written = [atomic_write_text(out_dir / "summary.json", dumps(summary) + "\n"),
-                       write_csv_from_ledger(out_dir / LEDGER, out_dir / "summary.csv")]
+            written = [
+                atomic_write_text(out_dir / "summary.json", dumps(summary) + "\n"),
+                write_csv_from_ledger(out_dir / LEDGER, out_dir / "summary.csv"),
+            ]
             names = ("n_clips", "n_done", "n_resumed", "n_failed", "n_not_started", "n_skipped")
             counts = {k: summary[k] for k in names}
             manifest.update(status=status, finished=time.time(), **counts)

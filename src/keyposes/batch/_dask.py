@@ -53,11 +53,14 @@ class DaskRunner:
             # worker that dies takes only its own task with it; and that task is not retried elsewhere
             # and no statistical profiler on the workers: it samples every thread's stack every
             # 10 ms, under the GIL, which doubled the time of each clip (benchmarks/batch.py)
-            with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                                  "distributed.scheduler.worker-saturation": 1.0,
-                                  "distributed.worker.profile.enabled": False}):
-                self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                             dashboard_address=None)
+            with dask.config.set(
+                {
+                    "distributed.scheduler.allowed-failures": 0,
+                    "distributed.scheduler.worker-saturation": 1.0,
+                    "distributed.worker.profile.enabled": False,
+                }
+            ):
+                self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
             self.client = Client(self._cluster)
         else:
             self.client = Client(scheduler)
@@ -97,8 +100,12 @@ class DaskRunner:
                     fut.release()
                     submit(index)
                     continue
-                outcome = failure(source, "worker-lost", f"Dask worker lost the task (tried {tries[index]} times): "
-                                  f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}")
+                outcome = failure(
+                    source,
+                    "worker-lost",
+                    f"Dask worker lost the task (tried {tries[index]} times): "
+                    f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}",
+                )
             fut.release()
             if queue:
                 submit(queue.pop()[0])

@@ -203,8 +203,12 @@ class SupervisedPool:
                     outcome = failure(slot.source, kind, text, now - slot.started)
                     self._replace(i)
                 elif outcome is None and self.timeout is not None and now >= slot.deadline(self.timeout):
-                    outcome = failure(slot.source, "timeout", f"took over {self.timeout:g} s; its worker was killed",
-                                      now - slot.started)
+                    outcome = failure(
+                        slot.source,
+                        "timeout",
+                        f"took over {self.timeout:g} s; its worker was killed",
+                        now - slot.started,
+                    )
                     self._replace(i)
                 if outcome is None:
                     continue

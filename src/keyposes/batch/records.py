@@ -14,8 +14,17 @@ from typing import Any
 __all__ = ["EXIT_KINDS", "ClipRecord", "Failure", "Record", "Skipped", "from_json"]
 
 #: How a clip can fail (:attr:`Failure.exit_kind`).
-EXIT_KINDS = ("format-error", "settings-error", "os-error", "exception", "signal", "exit", "timeout",
-              "interrupted", "worker-lost")
+EXIT_KINDS = (
+    "format-error",
+    "settings-error",
+    "os-error",
+    "exception",
+    "signal",
+    "exit",
+    "timeout",
+    "interrupted",
+    "worker-lost",
+)
 
 
 @dataclass(frozen=True)
@@ -54,8 +63,14 @@ class ClipRecord:
 
     def to_json(self) -> dict[str, Any]:
         """The ledger line (``records.jsonl``)."""
-        d: dict[str, Any] = {"source": self.source, "status": self.status, "output": self.output,
-                             "input_sha256": self.input_sha256, "keys": list(self.keys), "row": dict(self.row)}
+        d: dict[str, Any] = {
+            "source": self.source,
+            "status": self.status,
+            "output": self.output,
+            "input_sha256": self.input_sha256,
+            "keys": list(self.keys),
+            "row": dict(self.row),
+        }
         if self.seconds is not None:
             d["seconds"] = self.seconds
         if self.reason is not None:
@@ -76,8 +91,12 @@ class Failure:
 
     def to_json(self) -> dict[str, Any]:
         """The ledger line (``records.jsonl``)."""
-        d: dict[str, Any] = {"source": self.source, "status": self.status, "exit_kind": self.exit_kind,
-                             "error": self.error}
+        d: dict[str, Any] = {
+            "source": self.source,
+            "status": self.status,
+            "exit_kind": self.exit_kind,
+            "error": self.error,
+        }
         if self.seconds is not None:
             d["seconds"] = self.seconds
         return d
@@ -117,5 +136,13 @@ def from_json(d: Mapping[str, Any]) -> Record:
         return Failure(d["source"], d["exit_kind"], d["error"], d.get("seconds"))
     if status == "skipped":
         return Skipped(d["source"], d["reason"])
-    return ClipRecord(d["source"], status, d.get("output"), d["input_sha256"], tuple(d["keys"]), dict(d["row"]),
-                      d.get("seconds"), d.get("reason"))
+    return ClipRecord(
+        d["source"],
+        status,
+        d.get("output"),
+        d["input_sha256"],
+        tuple(d["keys"]),
+        dict(d["row"]),
+        d.get("seconds"),
+        d.get("reason"),
+    )

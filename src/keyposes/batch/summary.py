@@ -161,8 +161,11 @@ class SummaryBuilder:
             "clip_seconds": round(self.seconds, 3),
             "position_max_cm_percentiles": pct(self._pmax),
             "mae_percentiles": pct(self._mae),
-            "worst": ({k: worst[0][k] for k in ("source", "position_max_cm", "position_max_frame",
-                                                 "position_max_joint")} if worst else None),
+            "worst": (
+                {k: worst[0][k] for k in ("source", "position_max_cm", "position_max_frame", "position_max_joint")}
+                if worst
+                else None
+            ),
             "worst_clips": worst,
             "failed": self.failed,
             "skipped": self.skipped,
@@ -176,14 +179,23 @@ def summary_lines(summary: Mapping[str, Any]) -> list[str]:
     s = summary
     pm = s["position_max_cm_percentiles"]
     worst = s["worst"]
-    lines = [f"{s['status']}: {s['n_done']} of {s['n_clips']} clips done ({s['n_resumed']} resumed), "
-             f"{s['n_failed']} failed, {s['n_not_started']} not started, {s['n_skipped']} paths skipped; "
-             f"{s['n_keys']} keys of {s['n_frames']} frames"
-             + (f"; worst joint error per clip: median {pm['50']:.3g} cm, max {pm['100']:.3g} cm "
-                f"({worst['source']} frame {worst['position_max_frame']}, {worst['position_max_joint']})"
-                if worst else "")
-             + (f"; no joint position errors (no bone lengths: --body-model); MAE per clip: median "
-                f"{s['mae_percentiles']['50']:.3g}" if not worst and s["mae_percentiles"]["50"] is not None else "")]
+    lines = [
+        f"{s['status']}: {s['n_done']} of {s['n_clips']} clips done ({s['n_resumed']} resumed), "
+        f"{s['n_failed']} failed, {s['n_not_started']} not started, {s['n_skipped']} paths skipped; "
+        f"{s['n_keys']} keys of {s['n_frames']} frames"
+        + (
+            f"; worst joint error per clip: median {pm['50']:.3g} cm, max {pm['100']:.3g} cm "
+            f"({worst['source']} frame {worst['position_max_frame']}, {worst['position_max_joint']})"
+            if worst
+            else ""
+        )
+        + (
+            f"; no joint position errors (no bone lengths: --body-model); MAE per clip: median "
+            f"{s['mae_percentiles']['50']:.3g}"
+            if not worst and s["mae_percentiles"]["50"] is not None
+            else ""
+        )
+    ]
     lines += [f"failed ({f['exit_kind']}): {f['source']}: {f['error']}" for f in s["failed"]]
     lines += [f"skipped: {k['source']}: {k['reason']}" for k in s["skipped"] if not k["reason"].startswith("resumed")]
     return lines

@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="keyposes",
         description="Key frames from motion capture: the t-SNE characteristic curves of the paper, "
-                    "the methods it compares with, and an optimal selector.",
+        "the methods it compares with, and an optimal selector.",
     )
     parser.add_argument("--version", action="version", version=f"keyposes {version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)

@@ -31,8 +31,10 @@ from keyposes.selection import SELECTORS
 from keyposes.settings import REBUILDS, Settings, check_frames, frame_range
 from keyposes.units import UNITS
 
-FILE_HELP = ("a BVH file, an .amc file (with its .asf beside it), a C3D file, an FBX file or an AMASS .npz; a folder "
-             "stands for every such file under it (keyposes' own .rebuilt.bvh outputs left out)")
+FILE_HELP = (
+    "a BVH file, an .amc file (with its .asf beside it), a C3D file, an FBX file or an AMASS .npz; a folder "
+    "stands for every such file under it (keyposes' own .rebuilt.bvh outputs left out)"
+)
 
 
 def say(*parts: object) -> None:
@@ -104,8 +106,7 @@ def read_one(path: str | Path, args: argparse.Namespace) -> Motion:
     """The one clip a single-clip command works on (a folder must hold exactly one)."""
     motions = read_files([path], args)
     if len(motions) != 1:
-        raise SettingsError(f"{path}: holds {len(motions)} clips; this command takes one (use keyposes batch "
-                            "for many)")
+        raise SettingsError(f"{path}: holds {len(motions)} clips; this command takes one (use keyposes batch for many)")
     return motions[0]
 
 
@@ -204,12 +205,18 @@ def settings(args: argparse.Namespace, **changes: Any) -> Settings:
         out = getattr(args, "export", None)
         rebuild = rebuild_for(getattr(args, "target", "spec"), Path(out).suffix if out else "")
     values: dict[str, Any] = dict(
-        method=getattr(args, "method", Settings.method), embedding=getattr(args, "embedding", Settings.embedding),
-        features=args.features, budget=budget(args), rebuild=rebuild,
+        method=getattr(args, "method", Settings.method),
+        embedding=getattr(args, "embedding", Settings.embedding),
+        features=args.features,
+        budget=budget(args),
+        rebuild=rebuild,
         interpolation=getattr(args, "interpolation", "linear"),
-        keep_reference_frame=args.keep_reference_frame, random_state=args.random_state,
-        embedding_options=embedding_options(args), selector_options=selector_options(args),
-        frames=frames(args), constraints=key_constraints(args),
+        keep_reference_frame=args.keep_reference_frame,
+        random_state=args.random_state,
+        embedding_options=embedding_options(args),
+        selector_options=selector_options(args),
+        frames=frames(args),
+        constraints=key_constraints(args),
     )
     values.update(changes)
     return Settings(**values)
@@ -237,10 +244,10 @@ def progress(args: argparse.Namespace, motion: Motion) -> TsneProgress | None:
     if args.quiet:
         return None
     try:
-        start, stop = frame_range(check_frames(args.frames) if getattr(args, "frames", None) else None,
-                                  motion.n_frames)
-        lo, hi = frames_used(motion, keep_reference_frame=getattr(args, "keep_reference_frame", False),
-                             start=start, stop=stop)
+        start, stop = frame_range(check_frames(args.frames) if getattr(args, "frames", None) else None, motion.n_frames)
+        lo, hi = frames_used(
+            motion, keep_reference_frame=getattr(args, "keep_reference_frame", False), start=start, stop=stop
+        )
         n_frames: int | None = hi - lo
     except ValueError:  # refused, in its own words, by the extraction itself
         n_frames = None
@@ -249,66 +256,126 @@ def progress(args: argparse.Namespace, motion: Motion) -> TsneProgress | None:
         from keyposes.embedding.subsample import frames_embedded
 
         n_frames = frames_embedded(n_frames, embedding_options(args))
-    return TsneProgress(Path(motion.source or "clip").name, n_frames=n_frames,
-                        enabled=True if getattr(args, "progress", False) else None)
+    return TsneProgress(
+        Path(motion.source or "clip").name,
+        n_frames=n_frames,
+        enabled=True if getattr(args, "progress", False) else None,
+    )
 
 
 # ---------------------------------------------------------------- option groups
 def add_reading(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--length-unit", default=None, metavar="UNIT",
-                   help=f"length unit of the file: {', '.join(UNITS)}, or centimetres per unit as a number "
-                        "(default: detected from the skeleton's height)")
-    p.add_argument("--asf", default=None, metavar="SKELETON",
-                   help="the .asf skeleton of the .amc files given (default: the .asf beside each .amc)")
-    p.add_argument("--body-model", default=None, metavar="MODEL",
-                   help="AMASS .npz motions: your SMPL / SMPL+H / SMPL-X model file of the same layout (.npz, or a "
-                        ".pkl without chumpy), which gives the bones their lengths (default: none, so keys are chosen "
-                        "in rotation space and no joint position error is reported)")
-    p.add_argument("--allow-truncated", action="store_true",
-                   help="read the motion lines a BVH file has when it has fewer than its Frames: line "
-                        "declares, with a warning (default: an error)")
-    p.add_argument("--take", default=None, metavar="NAME",
-                   help="FBX: the take (animation stack) to read, by name; keyposes info lists them (default: the "
-                        "longest take that animates the skeleton)")
-    p.add_argument("--frames", default=None, metavar="A:B",
-                   help="work on file frames A to B only (inclusive, in the file numbering keyposes prints; "
-                        "A: or :B leave one end open); keys and frames stay in the file's numbering "
-                        "(default: the whole clip)")
+    p.add_argument(
+        "--length-unit",
+        default=None,
+        metavar="UNIT",
+        help=f"length unit of the file: {', '.join(UNITS)}, or centimetres per unit as a number "
+        "(default: detected from the skeleton's height)",
+    )
+    p.add_argument(
+        "--asf",
+        default=None,
+        metavar="SKELETON",
+        help="the .asf skeleton of the .amc files given (default: the .asf beside each .amc)",
+    )
+    p.add_argument(
+        "--body-model",
+        default=None,
+        metavar="MODEL",
+        help="AMASS .npz motions: your SMPL / SMPL+H / SMPL-X model file of the same layout (.npz, or a "
+        ".pkl without chumpy), which gives the bones their lengths (default: none, so keys are chosen "
+        "in rotation space and no joint position error is reported)",
+    )
+    p.add_argument(
+        "--allow-truncated",
+        action="store_true",
+        help="read the motion lines a BVH file has when it has fewer than its Frames: line "
+        "declares, with a warning (default: an error)",
+    )
+    p.add_argument(
+        "--take",
+        default=None,
+        metavar="NAME",
+        help="FBX: the take (animation stack) to read, by name; keyposes info lists them (default: the "
+        "longest take that animates the skeleton)",
+    )
+    p.add_argument(
+        "--frames",
+        default=None,
+        metavar="A:B",
+        help="work on file frames A to B only (inclusive, in the file numbering keyposes prints; "
+        "A: or :B leave one end open); keys and frames stay in the file's numbering "
+        "(default: the whole clip)",
+    )
 
 
 def add_common(p: argparse.ArgumentParser) -> None:
     d = Settings()
     add_reading(p)
-    p.add_argument("--features", default=d.features, choices=FEATURES,
-                   help="what is embedded: the file's channels (the paper's), joint positions in cm, or joint "
-                        "quaternions (default: %(default)s)")
-    p.add_argument("--rebuild", default=d.rebuild, choices=REBUILDS,
-                   help="how joint positions (errors in cm, budgets in cm, rebuilt BVH) are rebuilt from the keys, as "
-                        "the target plays them: slerp of joint rotations (glTF engines, USD), nlerp (Blender's "
-                        "quaternion curves), euler = linear interpolation of the channels (Euler curves; 'linear' is "
-                        "its older name); channel errors always use the paper's linear rebuild (default: "
-                        "%(default)s; keyposes export --target blender: nlerp)")
-    p.add_argument("--random-state", type=int, default=d.random_state, metavar="S",
-                   help="seed of the t-SNE embedding (default: %(default)s)")
-    p.add_argument("--keep-reference-frame", action="store_true",
-                   help="keep the converter's T-pose first frame (default: left out, as in the paper)")
+    p.add_argument(
+        "--features",
+        default=d.features,
+        choices=FEATURES,
+        help="what is embedded: the file's channels (the paper's), joint positions in cm, or joint "
+        "quaternions (default: %(default)s)",
+    )
+    p.add_argument(
+        "--rebuild",
+        default=d.rebuild,
+        choices=REBUILDS,
+        help="how joint positions (errors in cm, budgets in cm, rebuilt BVH) are rebuilt from the keys, as "
+        "the target plays them: slerp of joint rotations (glTF engines, USD), nlerp (Blender's "
+        "quaternion curves), euler = linear interpolation of the channels (Euler curves; 'linear' is "
+        "its older name); channel errors always use the paper's linear rebuild (default: "
+        "%(default)s; keyposes export --target blender: nlerp)",
+    )
+    p.add_argument(
+        "--random-state",
+        type=int,
+        default=d.random_state,
+        metavar="S",
+        help="seed of the t-SNE embedding (default: %(default)s)",
+    )
+    p.add_argument(
+        "--keep-reference-frame",
+        action="store_true",
+        help="keep the converter's T-pose first frame (default: left out, as in the paper)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
-    p.add_argument("--progress", action="store_true",
-                   help="show progress on stderr (the t-SNE estimate and bar; batch: the clips done) even when "
-                        "stderr is not a terminal")
-    p.add_argument("--keys", type=int, default=None, metavar="N",
-                   help="number of key frames (default: the method's own)")
-    p.add_argument("--rate", type=float, default=None, metavar="R",
-                   help="number of key frames as a fraction of the frames used, e.g. 0.04")
-    p.add_argument("--max-error", type=float, default=None, metavar="E",
-                   help="the fewest keys whose --error-measure stays within E (cm for position measures). "
-                        "EXACT with --method optimal for position_max_cm (the default: every joint on every "
-                        "frame within E cm of the clip played back, and no smaller set of keys does it) and "
-                        "for max_abs; otherwise found by bisecting the count: the keys meet E and one key "
-                        "fewer did not, but where a method's error does not fall steadily with the count "
-                        "(p99, mean, and most methods) a smaller count may also meet E")
-    p.add_argument("--error-measure", default=d.budget.measure, choices=MEASURES,
-                   help="the error --max-error limits (default: %(default)s)")
+    p.add_argument(
+        "--progress",
+        action="store_true",
+        help="show progress on stderr (the t-SNE estimate and bar; batch: the clips done) even when "
+        "stderr is not a terminal",
+    )
+    p.add_argument(
+        "--keys", type=int, default=None, metavar="N", help="number of key frames (default: the method's own)"
+    )
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="R",
+        help="number of key frames as a fraction of the frames used, e.g. 0.04",
+    )
+    p.add_argument(
+        "--max-error",
+        type=float,
+        default=None,
+        metavar="E",
+        help="the fewest keys whose --error-measure stays within E (cm for position measures). "
+        "EXACT with --method optimal for position_max_cm (the default: every joint on every "
+        "frame within E cm of the clip played back, and no smaller set of keys does it) and "
+        "for max_abs; otherwise found by bisecting the count: the keys meet E and one key "
+        "fewer did not, but where a method's error does not fall steadily with the count "
+        "(p99, mean, and most methods) a smaller count may also meet E",
+    )
+    p.add_argument(
+        "--error-measure",
+        default=d.budget.measure,
+        choices=MEASURES,
+        help="the error --max-error limits (default: %(default)s)",
+    )
     add_key_constraints(p)
     done: set[str] = set()
     for entry in EMBEDDINGS.values():
@@ -342,8 +409,12 @@ def _add_group(p: argparse.ArgumentParser, title: str, rows: Sequence[Option], d
             text += f", comma-separated: {', '.join(map(str, o.choices))}"
         default = _default_text(o)
         unit = f" {o.unit}" if o.unit and o.default is not None and kind == o.kind else ""
-        kw: dict[str, Any] = {"dest": o.name, "default": None, "metavar": o.metavar,
-                              "help": f"{text} (default: {default}{unit})"}
+        kw: dict[str, Any] = {
+            "dest": o.name,
+            "default": None,
+            "metavar": o.metavar,
+            "help": f"{text} (default: {default}{unit})",
+        }
         if kind == "choice":
             kw["choices"] = o.choices
         elif kind in ("float", "int"):
@@ -353,10 +424,18 @@ def _add_group(p: argparse.ArgumentParser, title: str, rows: Sequence[Option], d
 
 def add_extract_options(p: argparse.ArgumentParser) -> None:
     d = Settings()
-    p.add_argument("--method", default=d.method, choices=tuple(SELECTORS),
-                   help="selection method (default: %(default)s, the paper's characteristic curves)")
-    p.add_argument("--embedding", default=d.embedding, choices=tuple(EMBEDDINGS),
-                   help="embedding for the methods that embed the frames, e.g. curves (default: %(default)s)")
+    p.add_argument(
+        "--method",
+        default=d.method,
+        choices=tuple(SELECTORS),
+        help="selection method (default: %(default)s, the paper's characteristic curves)",
+    )
+    p.add_argument(
+        "--embedding",
+        default=d.embedding,
+        choices=tuple(EMBEDDINGS),
+        help="embedding for the methods that embed the frames, e.g. curves (default: %(default)s)",
+    )
     done: set[str] = set()
     for name, entry in SELECTORS.items():
         _add_group(p, f"{name} method" + (f" ({entry.summary})" if entry.summary else ""), entry.options, done)
@@ -364,10 +443,17 @@ def add_extract_options(p: argparse.ArgumentParser) -> None:
 
 
 def add_methods(p: argparse.ArgumentParser, *, what: str = "methods to compare") -> None:
-    p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
-                   help=f"{what}, comma-separated (default: %(default)s)")
-    p.add_argument("--embeddings", default=Settings.embedding,
-                   help=f"embeddings for the methods that embed, comma-separated: {', '.join(EMBEDDINGS)} "
-                        "(default: %(default)s)")
-    p.add_argument("--keys-from", default=None, metavar="METHOD",
-                   help="use the count this method chooses itself (default: the first method, the paper's curves)")
+    p.add_argument(
+        "--methods", default=",".join(DEFAULT_METHODS), help=f"{what}, comma-separated (default: %(default)s)"
+    )
+    p.add_argument(
+        "--embeddings",
+        default=Settings.embedding,
+        help=f"embeddings for the methods that embed, comma-separated: {', '.join(EMBEDDINGS)} (default: %(default)s)",
+    )
+    p.add_argument(
+        "--keys-from",
+        default=None,
+        metavar="METHOD",
+        help="use the count this method chooses itself (default: the first method, the paper's curves)",
+    )

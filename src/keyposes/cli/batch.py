@@ -27,8 +27,18 @@ if TYPE_CHECKING:
 #: The options that make a run's settings (with every selector's and embedding's declared
 #: options, :func:`_setting_dests`) and its reading options; argparse is told to leave them out
 #: when not given, so that a given one can override --config, and their real defaults are kept.
-_SETTINGS = ("method", "embedding", "features", "rebuild", "random_state", "keep_reference_frame",
-             "keys", "rate", "max_error", "error_measure")
+_SETTINGS = (
+    "method",
+    "embedding",
+    "features",
+    "rebuild",
+    "random_state",
+    "keep_reference_frame",
+    "keys",
+    "rate",
+    "max_error",
+    "error_measure",
+)
 _READING_DESTS = ("length_unit", "asf", "allow_truncated", "take")
 _BUDGET = {"keys": "n_keys", "rate": "key_rate", "max_error": "max_error"}
 _DEFAULTS: dict[str, Any] = {}
@@ -36,25 +46,54 @@ _DEFAULTS: dict[str, Any] = {}
 
 def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("batch", help="every clip in folders or lists of files, on local processes or a Dask cluster")
-    p.add_argument("paths", nargs="+", metavar="PATH",
-                   help="files, or folders searched for .bvh, .c3d, .fbx and .amc files")
-    p.add_argument("--out", required=True, metavar="DIR",
-                   help="the run's folder: manifest.json, one .keys.json per clip (mirroring the input folders), "
-                        "records.jsonl, summary.json and summary.csv")
-    p.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="supervised worker processes, or Dask workers with --dask local (default: %(default)s)")
-    p.add_argument("--dask", default=None, metavar="SCHEDULER",
-                   help="run on Dask: 'local' for a local cluster of --jobs workers, or a scheduler address "
-                        "such as tcp://10.0.0.1:8786 (needs keyposes[dask])")
-    p.add_argument("--config", default=None, metavar="FILE",
-                   help="settings from a TOML file (with an optional [reading] table) or a run's manifest.json; "
-                        "options given on the command line override it")
-    p.add_argument("--resume", action="store_true",
-                   help="skip clips whose records in --out are complete for the same input (SHA-256) and settings")
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace a run with other settings in --out (its records are deleted first)")
-    p.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
-                   help="seconds a clip may take on a local worker before it is killed and recorded as a time-out")
+    p.add_argument(
+        "paths", nargs="+", metavar="PATH", help="files, or folders searched for .bvh, .c3d, .fbx and .amc files"
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="the run's folder: manifest.json, one .keys.json per clip (mirroring the input folders), "
+        "records.jsonl, summary.json and summary.csv",
+    )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="supervised worker processes, or Dask workers with --dask local (default: %(default)s)",
+    )
+    p.add_argument(
+        "--dask",
+        default=None,
+        metavar="SCHEDULER",
+        help="run on Dask: 'local' for a local cluster of --jobs workers, or a scheduler address "
+        "such as tcp://10.0.0.1:8786 (needs keyposes[dask])",
+    )
+    p.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="settings from a TOML file (with an optional [reading] table) or a run's manifest.json; "
+        "options given on the command line override it",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="skip clips whose records in --out are complete for the same input (SHA-256) and settings",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a run with other settings in --out (its records are deleted first)",
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="seconds a clip may take on a local worker before it is killed and recorded as a time-out",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     o.add_extract_options(p)
     dests = (*_SETTINGS, *o.option_dests(), *_READING_DESTS)
@@ -88,8 +127,9 @@ def _load_config(path: str) -> tuple[dict[str, Any], dict[str, Any]]:
     reading = data.pop("reading", {})
     unknown = sorted(set(reading) - set(_READING_DESTS)) if isinstance(reading, dict) else ["(not a table)"]
     if unknown:
-        raise SettingsError(f"--config {p}: unknown [reading] option(s) {', '.join(unknown)}; "
-                            f"known: {', '.join(_READING_DESTS)}")
+        raise SettingsError(
+            f"--config {p}: unknown [reading] option(s) {', '.join(unknown)}; known: {', '.join(_READING_DESTS)}"
+        )
     try:
         base = Settings.from_dict(data).to_dict()
     except (SettingsError, TypeError) as exc:
@@ -163,9 +203,20 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         # SIGTERM stops the run the way Ctrl-C does: a consistent folder, marked interrupted
-        run_ = run_batch(inputs, settings, out_dir, reading=reading, jobs=args.jobs, scheduler=args.dask,
-                         resume=args.resume, overwrite=args.overwrite, timeout=args.timeout,
-                         on_record=record, on_start=start, stop_signals=(signal.SIGINT, signal.SIGTERM))
+        run_ = run_batch(
+            inputs,
+            settings,
+            out_dir,
+            reading=reading,
+            jobs=args.jobs,
+            scheduler=args.dask,
+            resume=args.resume,
+            overwrite=args.overwrite,
+            timeout=args.timeout,
+            on_record=record,
+            on_start=start,
+            stop_signals=(signal.SIGINT, signal.SIGTERM),
+        )
     finally:
         if bar is not None:
             bar.close()

@@ -15,14 +15,21 @@ from keyposes.settings import frame_range
 
 def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("contacts", help="foot contact spans, jump apexes and holds of clips")
-    p.add_argument("files", nargs="+", metavar="FILE",
-                   help="BVH, ASF/AMC (.amc beside its .asf) or C3D files, or folders of them")
-    p.add_argument("--json", action="store_true",
-                   help="print one JSON object per file: source, floor_cm, contacts (spans per foot joint), "
-                        "apexes, holds; frames in the file's numbering, both ends of a span included")
+    p.add_argument(
+        "files", nargs="+", metavar="FILE", help="BVH, ASF/AMC (.amc beside its .asf) or C3D files, or folders of them"
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object per file: source, floor_cm, contacts (spans per foot joint), "
+        "apexes, holds; frames in the file's numbering, both ends of a span included",
+    )
     o.add_reading(p)
-    p.add_argument("--keep-reference-frame", action="store_true",
-                   help="keep the converter's T-pose first frame (default: left out, as everywhere)")
+    p.add_argument(
+        "--keep-reference-frame",
+        action="store_true",
+        help="keep the converter's T-pose first frame (default: left out, as everywhere)",
+    )
     add_contact_detection(p)
     p.set_defaults(func=run)
 

@@ -13,8 +13,12 @@ from keyposes.io import write
 
 def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("convert", help="BVH, ASF + AMC, FBX or AMASS .npz (with --body-model) to BVH")
-    p.add_argument("inputs", nargs="+", metavar="INPUT",
-                   help="a BVH file, an .asf and an .amc file, an FBX file, or an AMASS .npz (turned to y up)")
+    p.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="INPUT",
+        help="a BVH file, an .asf and an .amc file, an FBX file, or an AMASS .npz (turned to y up)",
+    )
     p.add_argument("-o", "--output", required=True, help="the BVH file to write (never one of the inputs)")
     o.add_reading(p)
     p.set_defaults(func=run)

@@ -23,23 +23,41 @@ def add_export_options(p: argparse.ArgumentParser, *, required: bool) -> None:
     ``--interpolation``; both store the target in ``args.export``."""
     kinds = ", ".join(EXPORT_SUFFIXES)
     if required:
-        p.add_argument("-o", "--output", dest="export", required=True, metavar="OUT",
-                       help=f"file to write the key poses to ({kinds})")
+        p.add_argument(
+            "-o",
+            "--output",
+            dest="export",
+            required=True,
+            metavar="OUT",
+            help=f"file to write the key poses to ({kinds})",
+        )
     else:
-        p.add_argument("--export", default=None, metavar="OUT",
-                       help=f"also write the key poses as keys to OUT ({kinds})")
-    p.add_argument("--interpolation", choices=INTERPOLATIONS, default="linear",
-                   help="between keys: linear (plays exactly the rebuild keyposes measures for --target; default) "
-                        "or cubic (glTF CUBICSPLINE, tangents fitted to the frames between keys; the errors in cm and "
-                        "a cm --max-error are then those of cubic keys: with --method optimal, the fewest cubic keys)")
-    p.add_argument("--target", choices=TARGETS, default="spec",
-                   help="who plays the file: spec (an engine that follows the glTF specification: slerp; default) "
-                        "or blender (its glTF and FBX importers play quaternion keys as nlerp): chooses the default "
-                        "--rebuild (for an .fbx and spec: euler, as FBX plays its Euler curves), so that the errors "
-                        "and a --max-error budget hold where the keys are played")
-    p.add_argument("--usd-end-joints", action="store_true",
-                   help="USD: also write a leaf joint <joint>_end per End Site (importers make bones and "
-                        "F-curves of them; default: the file's joints only)")
+        p.add_argument(
+            "--export", default=None, metavar="OUT", help=f"also write the key poses as keys to OUT ({kinds})"
+        )
+    p.add_argument(
+        "--interpolation",
+        choices=INTERPOLATIONS,
+        default="linear",
+        help="between keys: linear (plays exactly the rebuild keyposes measures for --target; default) "
+        "or cubic (glTF CUBICSPLINE, tangents fitted to the frames between keys; the errors in cm and "
+        "a cm --max-error are then those of cubic keys: with --method optimal, the fewest cubic keys)",
+    )
+    p.add_argument(
+        "--target",
+        choices=TARGETS,
+        default="spec",
+        help="who plays the file: spec (an engine that follows the glTF specification: slerp; default) "
+        "or blender (its glTF and FBX importers play quaternion keys as nlerp): chooses the default "
+        "--rebuild (for an .fbx and spec: euler, as FBX plays its Euler curves), so that the errors "
+        "and a --max-error budget hold where the keys are played",
+    )
+    p.add_argument(
+        "--usd-end-joints",
+        action="store_true",
+        help="USD: also write a leaf joint <joint>_end per End Site (importers make bones and "
+        "F-curves of them; default: the file's joints only)",
+    )
     # None: not given, resolved from --target by resolve_rebuild (or _options.settings)
     p.set_defaults(rebuild=None)
 
@@ -74,18 +92,29 @@ def write(motion: Motion, keys, args: argparse.Namespace) -> dict:
     ``--max-error`` budget on the largest joint error (keys chosen with another ``--rebuild``),
     a one-line warning says so and how to choose keys that hold in FBX.
     """
-    fields = export(motion, keys, args.export, interpolation=args.interpolation, target=args.target,
-                    usd_end_joints=getattr(args, "usd_end_joints", False))
+    fields = export(
+        motion,
+        keys,
+        args.export,
+        interpolation=args.interpolation,
+        target=args.target,
+        usd_end_joints=getattr(args, "usd_end_joints", False),
+    )
     if "warning" in fields:
         o.say(f"keyposes: warning: {fields['export']}: {fields['warning']}")
     budget = getattr(args, "max_error", None)
-    if (fields["export_format"] == "fbx" and budget is not None
-            and getattr(args, "error_measure", "position_max_cm") == "position_max_cm"
-            and fields["played_position_max_cm"] > budget * (1 + 1e-9)):
-        o.say(f"keyposes: warning: {fields['export']}: FBX plays each Euler curve on its own: "
-              f"{fields['played_position_max_cm']:.4g} cm max, over the {budget:g} cm budget the keys were "
-              f"chosen for (--rebuild {args.rebuild}); choose them with --rebuild euler (the default for .fbx) "
-              "for FBX")
+    if (
+        fields["export_format"] == "fbx"
+        and budget is not None
+        and getattr(args, "error_measure", "position_max_cm") == "position_max_cm"
+        and fields["played_position_max_cm"] > budget * (1 + 1e-9)
+    ):
+        o.say(
+            f"keyposes: warning: {fields['export']}: FBX plays each Euler curve on its own: "
+            f"{fields['played_position_max_cm']:.4g} cm max, over the {budget:g} cm budget the keys were "
+            f"chosen for (--rebuild {args.rebuild}); choose them with --rebuild euler (the default for .fbx) "
+            "for FBX"
+        )
     return fields
 
 
@@ -100,9 +129,11 @@ def run(args: argparse.Namespace) -> int:
         print(dumps({**ex.result.to_json(), "export": fields}))
     else:
         print(summary_line(ex.result))
-        o.say(f"wrote {fields['export']}: {fields['n_keys']} keys ({fields['stored_floats']} floats), "
-              f"{fields['interpolation']}; played error ({fields['played_rebuild']}, as "
-              f"{'the glTF specification' if fields['interpolation'] == 'cubic' else fields['target']} plays it) "
-              f"{fields['played_position_max_cm']:.4g} cm max, "
-              f"{fields['played_position_mean_cm']:.3g} cm mean")
+        o.say(
+            f"wrote {fields['export']}: {fields['n_keys']} keys ({fields['stored_floats']} floats), "
+            f"{fields['interpolation']}; played error ({fields['played_rebuild']}, as "
+            f"{'the glTF specification' if fields['interpolation'] == 'cubic' else fields['target']} plays it) "
+            f"{fields['played_position_max_cm']:.4g} cm max, "
+            f"{fields['played_position_mean_cm']:.3g} cm mean"
+        )
     return 0

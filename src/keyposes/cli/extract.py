@@ -21,12 +21,19 @@ def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("extract", help="key frames of one clip, with the rebuilt clip's errors")
     p.add_argument("file", metavar="FILE", help=o.FILE_HELP)
     o.add_extract_options(p)
-    p.add_argument("--out", default=None, metavar="DIR",
-                   help="write DIR/<stem>.keys.json (and .rebuilt.bvh with --bvh); an existing record of another "
-                        "clip of the same name is never overwritten (the command stops and says so)")
-    p.add_argument("--bvh", action="store_true",
-                   help="also write the clip rebuilt from its keys (needs --out), frame for frame as long as the "
-                        "original: frame k of one is frame k of the other, frames not used copied as they were")
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="write DIR/<stem>.keys.json (and .rebuilt.bvh with --bvh); an existing record of another "
+        "clip of the same name is never overwritten (the command stops and says so)",
+    )
+    p.add_argument(
+        "--bvh",
+        action="store_true",
+        help="also write the clip rebuilt from its keys (needs --out), frame for frame as long as the "
+        "original: frame k of one is frame k of the other, frames not used copied as they were",
+    )
     p.add_argument("--json", action="store_true", help="print the keys record as JSON on stdout")
     export_command.add_export_options(p, required=False)
     p.set_defaults(func=run)
@@ -37,8 +44,9 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=demo)
 
 
-def extract_one(path: str | Path, args: argparse.Namespace, *, out_dir: str | Path | None = None,
-                bvh: bool = False) -> tuple[Extraction, Motion, list[Path]]:
+def extract_one(
+    path: str | Path, args: argparse.Namespace, *, out_dir: str | Path | None = None, bvh: bool = False
+) -> tuple[Extraction, Motion, list[Path]]:
     """Settings, outputs and the file checked; then extract and write."""
     export_command.resolve_rebuild(args)
     settings = o.settings(args)
@@ -76,15 +84,18 @@ def warn_big_budget(ex: Extraction, motion: Motion) -> None:
     if b.max_error is None or 2 * r.n_keys <= r.n_frames_used:
         return
     others = {m: n for m, n in keys_by_other_methods(ex, motion, HINT_METHODS).items() if n < r.n_keys}
-    head = (f"warning: --max-error {b.max_error:g} ({b.measure}) keeps {r.n_keys} of {r.n_frames_used} frames "
-            f"with {r.key}")
+    head = (
+        f"warning: --max-error {b.max_error:g} ({b.measure}) keeps {r.n_keys} of {r.n_frames_used} frames with {r.key}"
+    )
     if others:
         best = min(others, key=lambda m: others[m])
         tail = "; ".join(f"--method {m} needs {n}" for m, n in sorted(others.items(), key=lambda kv: kv[1]))
         o.say(f"keyposes: {head}; {tail} (try --method {best}, or a larger --max-error)")
     else:
-        o.say(f"keyposes: {head}; neither {' nor '.join(m for m in HINT_METHODS if m != r.method)} needs fewer: "
-              "the budget is near the clip's own noise; try a larger --max-error")
+        o.say(
+            f"keyposes: {head}; neither {' nor '.join(m for m in HINT_METHODS if m != r.method)} needs fewer: "
+            "the budget is near the clip's own noise; try a larger --max-error"
+        )
 
 
 def run(args: argparse.Namespace) -> int:

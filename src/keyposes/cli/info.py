@@ -11,8 +11,12 @@ from keyposes.settings import frame_range
 
 def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("info", help="what is in motion files")
-    p.add_argument("files", nargs="+", metavar="FILE",
-                   help="BVH, ASF/AMC (.amc beside its .asf), C3D or FBX files, or folders of them")
+    p.add_argument(
+        "files",
+        nargs="+",
+        metavar="FILE",
+        help="BVH, ASF/AMC (.amc beside its .asf), C3D or FBX files, or folders of them",
+    )
     p.add_argument("--json", action="store_true", help="print a JSON list, one object per file")
     o.add_reading(p)
     p.set_defaults(func=run)

@@ -20,9 +20,13 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("files", nargs="+", metavar="FILE", help=o.FILE_HELP)
     p.add_argument("--kind", required=True, choices=tuple(plot.KINDS), help="which figure")
     p.add_argument("-o", "--output", required=True, help=f"image file: {', '.join(plot.SAVE_FORMATS)}")
-    p.add_argument("--max-poses", type=int, default=plot.MAX_POSES, metavar="N",
-                   help="the poses figure draws at most N keys, spread evenly over the whole clip "
-                        "(default: %(default)s)")
+    p.add_argument(
+        "--max-poses",
+        type=int,
+        default=plot.MAX_POSES,
+        metavar="N",
+        help="the poses figure draws at most N keys, spread evenly over the whole clip (default: %(default)s)",
+    )
     o.add_extract_options(p)
     o.add_methods(p, what="methods for the errors, compression and mae figures")
     p.set_defaults(func=run)

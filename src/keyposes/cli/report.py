@@ -16,9 +16,14 @@ def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="one self-contained HTML report with figures and a skeleton player")
     p.add_argument("files", nargs="+", metavar="FILE", help=o.FILE_HELP)
     p.add_argument("-o", "--output", required=True, help="the HTML file to write")
-    p.add_argument("--max-poses", type=int, default=plot.MAX_POSES, metavar="N",
-                   help="the key poses figure of each clip draws at most N keys, spread evenly over the whole clip "
-                        "(default: %(default)s)")
+    p.add_argument(
+        "--max-poses",
+        type=int,
+        default=plot.MAX_POSES,
+        metavar="N",
+        help="the key poses figure of each clip draws at most N keys, spread evenly over the whole clip "
+        "(default: %(default)s)",
+    )
     o.add_methods(p)
     o.add_common(p)
     p.set_defaults(func=run)

@@ -32,8 +32,20 @@ from keyposes.embedding.subsample import SUBSAMPLE_OPTIONS, tsne_stride
 from keyposes.errors import SettingsError
 
 __all__ = [
-    "BUILT_IN", "EMBEDDINGS", "ISOMAP_DEFAULTS", "LABELS", "PCA_DEFAULTS", "TSNE_DEFAULTS", "Embedding", "Progress",
-    "embed", "embedding", "embedding_params", "min_frames", "tsne_stride", "using",
+    "BUILT_IN",
+    "EMBEDDINGS",
+    "ISOMAP_DEFAULTS",
+    "LABELS",
+    "PCA_DEFAULTS",
+    "TSNE_DEFAULTS",
+    "Embedding",
+    "Progress",
+    "embed",
+    "embedding",
+    "embedding_params",
+    "min_frames",
+    "tsne_stride",
+    "using",
 ]
 
 #: The embeddings, by name; the first is the default (the paper's).
@@ -211,6 +223,7 @@ def embed(
         stride = tsne_stride(X.shape[0], settings["stride"], settings["max_frames"])
         if stride > 1:
             rest = {k: v for k, v in options.items() if k not in SUBSAMPLE_OPTIONS}
-            return subsample.embed_subsampled(X, stride=stride, n_components=n_components,
-                                              random_state=random_state, progress=progress, **rest)
+            return subsample.embed_subsampled(
+                X, stride=stride, n_components=n_components, random_state=random_state, progress=progress, **rest
+            )
     return _protocol.run(entry, X, n_components, random_state, progress, settings, skip=SUBSAMPLE_OPTIONS)

@@ -20,8 +20,12 @@ __all__ = ["ISOMAP", "ISOMAP_DEFAULTS", "ISOMAP_OPTIONS", "PCA", "PCA_DEFAULTS",
 
 #: The options of ``embed(X, "pca")``.
 PCA_OPTIONS = (
-    Option("standardize", "bool", False, "scale every feature column to unit variance before embedding "
-           "(default: raw, as the paper)"),
+    Option(
+        "standardize",
+        "bool",
+        False,
+        "scale every feature column to unit variance before embedding (default: raw, as the paper)",
+    ),
 )
 PCA_DEFAULTS: dict[str, Any] = {o.name: o.default for o in PCA_OPTIONS}
 
@@ -34,12 +38,30 @@ PCA_DEFAULTS: dict[str, Any] = {o.name: o.default for o in PCA_OPTIONS}
 #: fitted neighbours), which keeps a long clip's Isomap run near a second.
 ISOMAP_OPTIONS = (
     Option("n_neighbors", "int", 10, "neighbours of each frame in the graph", low=1),
-    Option("max_fit_frames", "int", 2000, "longer clips are fitted on every k-th frame (at most this many) and "
-           "the rest placed by Isomap.transform; at least n_neighbors + 2", unit="frames", none=True),
-    Option("standardize", "bool", False, "scale every feature column to unit variance before embedding "
-           "(default: raw, as the paper)"),
-    Option("n_jobs", "int", None, "processes of the neighbour search, -1 for every core", none=True, refuse=(0,),
-           rule="not be 0: give the number of processes, -1 for all cores, or None"),
+    Option(
+        "max_fit_frames",
+        "int",
+        2000,
+        "longer clips are fitted on every k-th frame (at most this many) and "
+        "the rest placed by Isomap.transform; at least n_neighbors + 2",
+        unit="frames",
+        none=True,
+    ),
+    Option(
+        "standardize",
+        "bool",
+        False,
+        "scale every feature column to unit variance before embedding (default: raw, as the paper)",
+    ),
+    Option(
+        "n_jobs",
+        "int",
+        None,
+        "processes of the neighbour search, -1 for every core",
+        none=True,
+        refuse=(0,),
+        rule="not be 0: give the number of processes, -1 for all cores, or None",
+    ),
 )
 ISOMAP_DEFAULTS: dict[str, Any] = {o.name: o.default for o in ISOMAP_OPTIONS}
 
@@ -54,8 +76,9 @@ def check_isomap(s: dict[str, Any]) -> None:
         )
 
 
-def _pca(X: np.ndarray, n_components: int, random_state: int | None = None,
-         progress: Progress | None = None) -> np.ndarray:
+def _pca(
+    X: np.ndarray, n_components: int, random_state: int | None = None, progress: Progress | None = None
+) -> np.ndarray:
     # numpy's SVD rather than scikit-learn's PCA: the same numbers (checked to 1e-12 on
     # CMU 13_29), without the 2 s it takes to import scikit-learn, which is more than the
     # PCA itself. Signs follow scikit-learn's convention (the largest loading of each
@@ -78,8 +101,16 @@ def _seeded_global_rng(seed: int):
         np.random.set_state(state)
 
 
-def _isomap(X: np.ndarray, n_components: int, random_state: int | None = None, progress: Progress | None = None,
-            *, n_neighbors, max_fit_frames, n_jobs) -> np.ndarray:
+def _isomap(
+    X: np.ndarray,
+    n_components: int,
+    random_state: int | None = None,
+    progress: Progress | None = None,
+    *,
+    n_neighbors,
+    max_fit_frames,
+    n_jobs,
+) -> np.ndarray:
     from scipy.sparse import SparseEfficiencyWarning
     from sklearn.manifold import Isomap
 
@@ -94,21 +125,20 @@ def _isomap(X: np.ndarray, n_components: int, random_state: int | None = None, p
     # vector then comes from NumPy's global generator: seed that for the fit and restore it,
     # so the result is the same on every run and the caller's global state is untouched.
     model = Isomap(
-        n_neighbors=n_neighbors, n_components=n_components, eigen_solver="arpack",
-        path_method="D", n_jobs=n_jobs,
+        n_neighbors=n_neighbors,
+        n_components=n_components,
+        eigen_solver="arpack",
+        path_method="D",
+        n_jobs=n_jobs,
     )
     with _seeded_global_rng(0), warnings.catch_warnings():
         # A motion clip's neighbour graph can split where the performer pauses or jumps;
         # scikit-learn then joins the pieces itself and warns that this "might be slow",
         # which is harmless at our sizes.
-        warnings.filterwarnings(
-            "ignore", message="The number of connected components", category=UserWarning
-        )
+        warnings.filterwarnings("ignore", message="The number of connected components", category=UserWarning)
         # ... and while joining them it edits a CSR matrix in place, which SciPy flags as
         # slow; the edit is a handful of entries.
-        warnings.filterwarnings(
-            "ignore", message="Changing the sparsity structure", category=SparseEfficiencyWarning
-        )
+        warnings.filterwarnings("ignore", message="Changing the sparsity structure", category=SparseEfficiencyWarning)
         Y_fit = model.fit_transform(X[fit_rows])
         if stride == 1:
             return Y_fit
@@ -125,6 +155,11 @@ def _isomap(X: np.ndarray, n_components: int, random_state: int | None = None, p
 
 
 PCA = Embedding(_pca, PCA_OPTIONS, "PCA", libraries=("scipy.linalg",))
-ISOMAP = Embedding(_isomap, ISOMAP_OPTIONS, "Isomap", check=check_isomap,
-                   frames_note=" (its own bound: max_fit_frames)",
-                   libraries=("scipy.linalg", "sklearn.decomposition", "sklearn.manifold"))
+ISOMAP = Embedding(
+    _isomap,
+    ISOMAP_OPTIONS,
+    "Isomap",
+    check=check_isomap,
+    frames_note=" (its own bound: max_fit_frames)",
+    libraries=("scipy.linalg", "sklearn.decomposition", "sklearn.manifold"),
+)

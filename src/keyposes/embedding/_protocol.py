@@ -133,15 +133,20 @@ def check_size(entry: Embedding, X: np.ndarray, n_components: int) -> None:
     n_frames, need = X.shape[0], max(int(n_components) + 1, entry.min_frames)
     if n_frames < need:
         frames = "1 frame is" if n_frames == 1 else f"{n_frames} frames are"
-        raise SettingsError(
-            f"{frames} too few for a {n_components}-D {entry.label} embedding (needs at least {need})"
-        )
+        raise SettingsError(f"{frames} too few for a {n_components}-D {entry.label} embedding (needs at least {need})")
     if X.shape[1] == 0:
         raise ValueError("X has no features (0 columns): nothing to embed")
 
 
-def run(entry: Embedding, X: np.ndarray, n_components: int, random_state: int | None,
-        progress: Progress | None, settings: Mapping[str, Any], skip: tuple[str, ...] = ()) -> np.ndarray:
+def run(
+    entry: Embedding,
+    X: np.ndarray,
+    n_components: int,
+    random_state: int | None,
+    progress: Progress | None,
+    settings: Mapping[str, Any],
+    skip: tuple[str, ...] = (),
+) -> np.ndarray:
     """``entry.run`` on checked frames: standardised if asked, BLAS on one thread, each column
     re-centred to mean 0. ``skip``: options of ``settings`` that are not the back end's."""
     settings = {k: v for k, v in settings.items() if k not in skip}

@@ -41,47 +41,124 @@ MIN_FRAMES = 5
 #: O(N^2): 440 s on 13_29) and exact nearest neighbours for the sparse affinities.
 OPTIONS = (
     Option("perplexity", "float", 30.0, "perplexity (the paper's)", low=0, closed="neither", flag="--perplexity"),
-    Option("initial_dims", "int", 30, "PCA pre-reduction to this many dimensions (None: none)", low=1, none=True,
-           what="the PCA pre-reduction", rule="at least 1, or None for none"),
-    Option("early_exaggeration", "float", 4.0, "early exaggeration factor", low=0, closed="neither",
-           flag="--early-exaggeration"),
-    Option("early_exaggeration_iter", "int", 100, "iterations of early exaggeration", low=0,
-           what="iterations of early exaggeration", flag="--early-exaggeration-iter"),
+    Option(
+        "initial_dims",
+        "int",
+        30,
+        "PCA pre-reduction to this many dimensions (None: none)",
+        low=1,
+        none=True,
+        what="the PCA pre-reduction",
+        rule="at least 1, or None for none",
+    ),
+    Option(
+        "early_exaggeration",
+        "float",
+        4.0,
+        "early exaggeration factor",
+        low=0,
+        closed="neither",
+        flag="--early-exaggeration",
+    ),
+    Option(
+        "early_exaggeration_iter",
+        "int",
+        100,
+        "iterations of early exaggeration",
+        low=0,
+        what="iterations of early exaggeration",
+        flag="--early-exaggeration-iter",
+    ),
     Option("initial_momentum", "float", 0.5, "momentum until momentum_switch_iter", low=0, high=1, closed="left"),
     Option("final_momentum", "float", 0.8, "momentum from momentum_switch_iter on", low=0, high=1, closed="left"),
     Option("momentum_switch_iter", "int", 250, "the iteration the momentum switches at", low=0),
-    Option("max_iter", "int", 1000, "iterations in all, early exaggeration included", low=0,
-           what="total iterations", flag="--max-iter"),
-    Option("learning_rate", "float", 2000.0, "learning rate, openTSNE units (MATLAB's 500), or 'auto' "
-           "(openTSNE's n_frames / exaggeration)", low=0, closed="neither", choices=("auto",),
-           rule="a positive number or 'auto'", flag="--learning-rate"),
+    Option(
+        "max_iter",
+        "int",
+        1000,
+        "iterations in all, early exaggeration included",
+        low=0,
+        what="total iterations",
+        flag="--max-iter",
+    ),
+    Option(
+        "learning_rate",
+        "float",
+        2000.0,
+        "learning rate, openTSNE units (MATLAB's 500), or 'auto' (openTSNE's n_frames / exaggeration)",
+        low=0,
+        closed="neither",
+        choices=("auto",),
+        rule="a positive number or 'auto'",
+        flag="--learning-rate",
+    ),
     Option("min_gain", "float", 0.01, "the smallest adaptive gain", low=0, high=1, closed="left"),
     Option("theta", "float", 0.5, "Barnes-Hut accuracy (0: exact gradients)", low=0, what="Barnes-Hut accuracy"),
-    Option("neighbors", "any", "exact", "nearest neighbours of the affinities: exact, or openTSNE's annoy, "
-           "pynndescent or auto"),
+    Option(
+        "neighbors",
+        "any",
+        "exact",
+        "nearest neighbours of the affinities: exact, or openTSNE's annoy, pynndescent or auto",
+    ),
     # None: every core from TSNE_THREADS_MIN_FRAMES frames, one thread below (see tsne_threads).
     # The number of threads changes nothing in the result: measured, the same embedding to the
     # bit with 1 and 2 threads (tests/embedding/test_tsne_threads.py; the sample walk and 13_29, docs/method.md)
-    Option("n_jobs", "int", None, "t-SNE threads, -1 for every core (none: every core from 2,000 frames, one "
-           "below); the keys do not change with it (measured: neither does the embedding, docs/method.md)",
-           none=True, refuse=(0,), rule="not be 0: give the number of threads, -1 for all cores, or None",
-           flag="--n-jobs"),
-    Option("standardize", "bool", False, "scale every feature column to unit variance before embedding "
-           "(default: raw, as the paper)", flag="--standardize"),
+    Option(
+        "n_jobs",
+        "int",
+        None,
+        "t-SNE threads, -1 for every core (none: every core from 2,000 frames, one "
+        "below); the keys do not change with it (measured: neither does the embedding, docs/method.md)",
+        none=True,
+        refuse=(0,),
+        rule="not be 0: give the number of threads, -1 for all cores, or None",
+        flag="--n-jobs",
+    ),
+    Option(
+        "standardize",
+        "bool",
+        False,
+        "scale every feature column to unit variance before embedding (default: raw, as the paper)",
+        flag="--standardize",
+    ),
     Option("progress_every", "int", 50, "iterations between progress reports", low=1),
     # Long takes (docs/method.md, "Long takes"): run t-SNE on every ``stride``-th frame (and the
     # last) and place the others by interpolation in time (keyposes.embedding.subsample); 1 is the
     # full run. ``max_frames`` instead chooses the smallest stride that embeds at most that many
     # frames (subsample.stride_for); None: no limit.
-    Option("stride", "int", 1, "long takes: run t-SNE on every K-th frame (and the last) and place the others "
-           "by interpolation in time, about K times faster; keys measured against the full run in "
-           "docs/method.md, 'Long takes' (1: the full run)", low=1, strict=True, what="t-SNE on every k-th frame",
-           rule="a whole number of at least 1", flag="--tsne-stride", metavar="K"),
-    Option("max_frames", "int", None, "long takes: the smallest --tsne-stride that gives t-SNE at most N frames "
-           "(none: no limit)", low=MIN_FRAMES, none=True, strict=True, what="the most frames t-SNE embeds",
-           rule=f"a whole number of at least {MIN_FRAMES}", flag="--tsne-max-frames", metavar="N"),
-    Option("initialization", "any", "pca", "the start: 'pca' (default), 'random', or an array of shape "
-           "(n_frames, n_components)"),
+    Option(
+        "stride",
+        "int",
+        1,
+        "long takes: run t-SNE on every K-th frame (and the last) and place the others "
+        "by interpolation in time, about K times faster; keys measured against the full run in "
+        "docs/method.md, 'Long takes' (1: the full run)",
+        low=1,
+        strict=True,
+        what="t-SNE on every k-th frame",
+        rule="a whole number of at least 1",
+        flag="--tsne-stride",
+        metavar="K",
+    ),
+    Option(
+        "max_frames",
+        "int",
+        None,
+        "long takes: the smallest --tsne-stride that gives t-SNE at most N frames (none: no limit)",
+        low=MIN_FRAMES,
+        none=True,
+        strict=True,
+        what="the most frames t-SNE embeds",
+        rule=f"a whole number of at least {MIN_FRAMES}",
+        flag="--tsne-max-frames",
+        metavar="N",
+    ),
+    Option(
+        "initialization",
+        "any",
+        "pca",
+        "the start: 'pca' (default), 'random', or an array of shape (n_frames, n_components)",
+    ),
 )
 #: The settings recorded beside results: every option but ``initialization`` (an array is not
 #: recorded; :func:`record` says which start was used).
@@ -100,8 +177,6 @@ def tsne_threads(n_jobs: int | None, n_frames: int) -> int:
     if n_jobs is not None:
         return int(n_jobs)
     return -1 if n_frames >= TSNE_THREADS_MIN_FRAMES else 1
-
-
 
 
 def check(s: dict[str, Any]) -> None:
@@ -152,8 +227,7 @@ def run(
         initial_dims = int(initial_dims)
         if initial_dims < n_components:
             raise SettingsError(
-                f"initial_dims (the PCA pre-reduction, {initial_dims}) must be at least "
-                f"n_components ({n_components})"
+                f"initial_dims (the PCA pre-reduction, {initial_dims}) must be at least n_components ({n_components})"
             )
         # n_frames centred frames span at most n_frames - 1 dimensions: a short clip is
         # reduced to those (nothing is lost), as its perplexity is lowered.
@@ -257,7 +331,17 @@ def record(settings: dict[str, Any]) -> dict[str, Any]:
     return {**settings, "initialization": init if isinstance(init, str) else "array"}
 
 
-TSNE = Embedding(run, OPTIONS, "t-SNE", check=check, extra_options=("initialization",), record=record,
-                 reports_progress=True, threads_option="n_jobs", subsamples=True, min_frames=MIN_FRAMES,
-                 libraries=("scipy.linalg", "sklearn.decomposition", "sklearn.manifold", "openTSNE"),
-                 summary="defaults: the reference MATLAB schedule the paper ran, see docs/method.md")
+TSNE = Embedding(
+    run,
+    OPTIONS,
+    "t-SNE",
+    check=check,
+    extra_options=("initialization",),
+    record=record,
+    reports_progress=True,
+    threads_option="n_jobs",
+    subsamples=True,
+    min_frames=MIN_FRAMES,
+    libraries=("scipy.linalg", "sklearn.decomposition", "sklearn.manifold", "openTSNE"),
+    summary="defaults: the reference MATLAB schedule the paper ran, see docs/method.md",
+)

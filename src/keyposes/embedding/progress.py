@@ -59,8 +59,15 @@ class TsneProgress:
         Seconds; replaceable in tests.
     """
 
-    def __init__(self, label: str = "t-SNE", *, n_frames: int | None = None, enabled: bool | None = None,
-                 stream: IO[str] | None = None, clock=time.monotonic):
+    def __init__(
+        self,
+        label: str = "t-SNE",
+        *,
+        n_frames: int | None = None,
+        enabled: bool | None = None,
+        stream: IO[str] | None = None,
+        clock=time.monotonic,
+    ):
         self.label = label
         self.n_frames = n_frames
         self.stream = sys.stderr if stream is None else stream
@@ -91,8 +98,9 @@ class TsneProgress:
             from tqdm import tqdm
         except ImportError:  # the bar is optional; lines every 10 % stand in for it
             return
-        self._bar = tqdm(total=total, desc=f"{self.label}: t-SNE", unit="it", file=self.stream,
-                         dynamic_ncols=True, leave=True)
+        self._bar = tqdm(
+            total=total, desc=f"{self.label}: t-SNE", unit="it", file=self.stream, dynamic_ncols=True, leave=True
+        )
 
     def __call__(self, iteration: int, n_iterations: int) -> None:
         now = self.clock()
@@ -102,8 +110,10 @@ class TsneProgress:
             self.started = now
             if self.enabled:
                 frames = f"{self.n_frames} frames, " if self.n_frames is not None else ""
-                self._say(f"t-SNE on {frames}{n_iterations} iterations; optimisation starts after "
-                          f"{now - self.created:.1f} s (reading, features, imports, PCA, affinities)")
+                self._say(
+                    f"t-SNE on {frames}{n_iterations} iterations; optimisation starts after "
+                    f"{now - self.created:.1f} s (reading, features, imports, PCA, affinities)"
+                )
                 self._open_bar(n_iterations)
             if iteration == 0:
                 return
@@ -117,15 +127,19 @@ class TsneProgress:
             self._first = (iteration, now)
             self.first_estimate = self.estimate = expected_seconds(iteration, now - self.started, n_iterations)
             if self.enabled:
-                self._say(f"expected {self.estimate:.0f} s for {n_iterations} iterations "
-                          f"({(now - self.started) / iteration:.3g} s each over the first {iteration})")
+                self._say(
+                    f"expected {self.estimate:.0f} s for {n_iterations} iterations "
+                    f"({(now - self.started) / iteration:.3g} s each over the first {iteration})"
+                )
         elif self._first is not None and self.estimate is self.first_estimate and iteration < n_iterations:
             i0, t0 = self._first
             rate = (now - t0) / (iteration - i0)
             self.estimate = (t0 - self.started) + rate * (n_iterations - i0)
             if self.enabled:
-                self._say(f"expected {self.estimate:.0f} s for {n_iterations} iterations "
-                          f"({rate:.3g} s each over iterations {i0}-{iteration})")
+                self._say(
+                    f"expected {self.estimate:.0f} s for {n_iterations} iterations "
+                    f"({rate:.3g} s each over iterations {i0}-{iteration})"
+                )
         if iteration >= n_iterations:
             self.finished_after = now - self.started
         if not self.enabled:

@@ -121,8 +121,10 @@ def embed_subsampled(
     if stride == 1:
         return _embed(X, n_components, random_state, progress, options)
     if not isinstance(options.get("initialization", "pca"), str):
-        raise SettingsError("an initialization array needs the full run (stride 1): it has one row per "
-                            f"frame, and stride {stride} embeds every {stride}th frame only")
+        raise SettingsError(
+            "an initialization array needs the full run (stride 1): it has one row per "
+            f"frame, and stride {stride} embeds every {stride}th frame only"
+        )
     n = X.shape[0]
     rows = subsample_rows(n, stride)
     Y_sub = _embed(X[rows], n_components, random_state, progress, options)

@@ -40,16 +40,26 @@ from keyposes.exporters._pose import INTERPOLATIONS, KeyPoses, MarkerKeys, key_p
 from keyposes.io._atomic import atomic_write_bytes, check_writable
 from keyposes.motion import Motion
 
-__all__ = ["BLENDER_CUBIC", "EXPORT_SUFFIXES", "INTERPOLATIONS", "TARGETS", "check_export", "export",
-           "played_positions", "rebuild_for"]
+__all__ = [
+    "BLENDER_CUBIC",
+    "EXPORT_SUFFIXES",
+    "INTERPOLATIONS",
+    "TARGETS",
+    "check_export",
+    "export",
+    "played_positions",
+    "rebuild_for",
+]
 
 #: Who plays the file: an engine that follows the glTF specification (slerp), or Blender
 #: (its glTF importer turns quaternion keys into per-component F-curves: nlerp).
 TARGETS = ("spec", "blender")
 #: What ``export --target blender --interpolation cubic`` says (one line).
-BLENDER_CUBIC = ("Blender's glTF importer cannot play cubic keys as written: it keeps the values and drops "
-                 "the tangents (automatic Bezier handles instead); use linear, or the add-on, which writes "
-                 "the fitted handles itself")
+BLENDER_CUBIC = (
+    "Blender's glTF importer cannot play cubic keys as written: it keeps the values and drops "
+    "the tangents (automatic Bezier handles instead); use linear, or the add-on, which writes "
+    "the fitted handles itself"
+)
 
 
 def rebuild_for(target: str, suffix: str = "") -> str:
@@ -67,8 +77,13 @@ def rebuild_for(target: str, suffix: str = "") -> str:
 
 
 EXPORT_SUFFIXES = (".glb", ".gltf", ".usda", ".usdc", ".usdz", ".fbx")
-_NEEDS = {".glb": ("pygltflib", "pygltflib"), ".gltf": ("pygltflib", "pygltflib"),
-          ".usda": ("pxr", "usd-core"), ".usdc": ("pxr", "usd-core"), ".usdz": ("pxr", "usd-core")}
+_NEEDS = {
+    ".glb": ("pygltflib", "pygltflib"),
+    ".gltf": ("pygltflib", "pygltflib"),
+    ".usda": ("pxr", "usd-core"),
+    ".usdc": ("pxr", "usd-core"),
+    ".usdz": ("pxr", "usd-core"),
+}
 
 
 def _require(module: str, package: str, path: Path) -> None:
@@ -77,8 +92,9 @@ def _require(module: str, package: str, path: Path) -> None:
     try:
         importlib.import_module(module)
     except ImportError:
-        raise MissingExtraError(f"writing {path.suffix} needs {package}, which is not installed",
-                                extra="export") from None
+        raise MissingExtraError(
+            f"writing {path.suffix} needs {package}, which is not installed", extra="export"
+        ) from None
 
 
 def _meta(motion: Motion, keys: np.ndarray, interpolation: str, target: str = "spec") -> dict:
@@ -102,8 +118,9 @@ def _meta(motion: Motion, keys: np.ndarray, interpolation: str, target: str = "s
     }
 
 
-def played_positions(poses: KeyPoses | MarkerKeys, interpolation: str = "linear", *,
-                     target: str = "spec") -> np.ndarray:
+def played_positions(
+    poses: KeyPoses | MarkerKeys, interpolation: str = "linear", *, target: str = "spec"
+) -> np.ndarray:
     """What an engine plays from the exported keys at every frame of the span, in cm.
 
     Parameters
@@ -222,8 +239,9 @@ def check_export(motion: Motion, path, *, interpolation: str = "linear", target:
     return path
 
 
-def export(motion: Motion, keys, path, *, interpolation: str = "linear", target: str = "spec",
-           usd_end_joints: bool = False) -> dict:
+def export(
+    motion: Motion, keys, path, *, interpolation: str = "linear", target: str = "spec", usd_end_joints: bool = False
+) -> dict:
     """Write the key poses of ``motion`` to ``path``, format chosen by the suffix.
 
     Parameters

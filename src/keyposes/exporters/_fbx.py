@@ -44,16 +44,32 @@ from keyposes.motion import ROTATION_CHANNELS, Motion
 from keyposes.reconstruction import interpolate
 from keyposes.rotations import _complete_order
 
-__all__ = ["KTIME_PER_SECOND", "FBX_ROTATION_ORDERS", "curve_count", "euler_played_positions", "fbx_bytes",
-           "fbx_euler_keys"]
+__all__ = [
+    "KTIME_PER_SECOND",
+    "FBX_ROTATION_ORDERS",
+    "curve_count",
+    "euler_played_positions",
+    "fbx_bytes",
+    "fbx_euler_keys",
+]
 
 #: FBX time ticks per second (FBX 7.x).
 KTIME_PER_SECOND = 46_186_158_000
 #: FBX ``RotationOrder`` enum, by FBX's name (the axis applied first comes first).
 FBX_ROTATION_ORDERS = {"XYZ": 0, "XZY": 1, "YZX": 2, "YXZ": 3, "ZXY": 4, "ZYX": 5}
 # FBX ``TimeMode`` values of the standard rates (FbxTime::EMode); anything else is eCustom.
-_TIME_MODES = ((120.0, 1), (100.0, 2), (60.0, 3), (50.0, 4), (48.0, 5), (30.0, 6), (25.0, 10), (24.0, 11),
-               (96.0, 15), (72.0, 16))
+_TIME_MODES = (
+    (120.0, 1),
+    (100.0, 2),
+    (60.0, 3),
+    (50.0, 4),
+    (48.0, 5),
+    (30.0, 6),
+    (25.0, 10),
+    (24.0, 11),
+    (96.0, 15),
+    (72.0, 16),
+)
 _CUSTOM_TIME_MODE = 14
 _LINEAR_KEY = 1 << 2  # KeyAttrFlags: eInterpolationLinear
 _KEY_VERSION = 4008
@@ -98,8 +114,13 @@ def fbx_euler_keys(motion: Motion, kp: KeyPoses) -> tuple[list[list[tuple[int, n
     rows = kp.key_rows
     curves: list[list[tuple[int, np.ndarray]]] = []
     for j in range(skel.n_joints):
-        curves.append([(_AXES.index(c[0]), U[rows, starts[j] + i])
-                       for i, c in enumerate(skel.channels[j]) if c in ROTATION_CHANNELS])
+        curves.append(
+            [
+                (_AXES.index(c[0]), U[rows, starts[j] + i])
+                for i, c in enumerate(skel.channels[j])
+                if c in ROTATION_CHANNELS
+            ]
+        )
     return curves, U
 
 
@@ -194,12 +215,14 @@ def fbx_bytes(motion: Motion, kp: KeyPoses, *, meta: dict) -> bytes:
         attr.add("TypeFlags", ("S", "Skeleton"))
         model = objects.add("Model", ("L", model_id), ("S", f"{name}\x00\x01Model"), ("S", "LimbNode"))
         model.add("Version", ("I", 232))
-        _props70(model,
-                 _p("RotationOrder", "enum", "", "", ("I", FBX_ROTATION_ORDERS[order])),
-                 _p("RotationActive", "bool", "", "", ("I", 1)),
-                 _p("Lcl Translation", "Lcl Translation", "", "A", *_vec("D", translation)),
-                 _p("Lcl Rotation", "Lcl Rotation", "", "A", ("D", 0.0), ("D", 0.0), ("D", 0.0)),
-                 _p("Lcl Scaling", "Lcl Scaling", "", "A", ("D", 1.0), ("D", 1.0), ("D", 1.0)))
+        _props70(
+            model,
+            _p("RotationOrder", "enum", "", "", ("I", FBX_ROTATION_ORDERS[order])),
+            _p("RotationActive", "bool", "", "", ("I", 1)),
+            _p("Lcl Translation", "Lcl Translation", "", "A", *_vec("D", translation)),
+            _p("Lcl Rotation", "Lcl Rotation", "", "A", ("D", 0.0), ("D", 0.0), ("D", 0.0)),
+            _p("Lcl Scaling", "Lcl Scaling", "", "A", ("D", 1.0), ("D", 1.0), ("D", 1.0)),
+        )
         model.add("Shading", ("C", True))
         model.add("Culling", ("S", "CullingOff"))
         oo(attr_id, model_id)
@@ -226,20 +249,23 @@ def fbx_bytes(motion: Motion, kp: KeyPoses, *, meta: dict) -> bytes:
     stack_name = meta.get("name") or "keys"
     stack_id, layer_id = ids(), ids()
     stack = objects.add("AnimationStack", ("L", stack_id), ("S", f"{stack_name}\x00\x01AnimStack"), ("S", ""))
-    _props70(stack,
-             _p("LocalStart", "KTime", "Time", "", ("L", 0)),
-             _p("LocalStop", "KTime", "Time", "", ("L", t_end)),
-             _p("ReferenceStart", "KTime", "Time", "", ("L", 0)),
-             _p("ReferenceStop", "KTime", "Time", "", ("L", t_end)),
-             _p("keyposes", "KString", "", "U", ("S", json.dumps(meta, sort_keys=True))))
+    _props70(
+        stack,
+        _p("LocalStart", "KTime", "Time", "", ("L", 0)),
+        _p("LocalStop", "KTime", "Time", "", ("L", t_end)),
+        _p("ReferenceStart", "KTime", "Time", "", ("L", 0)),
+        _p("ReferenceStop", "KTime", "Time", "", ("L", t_end)),
+        _p("keyposes", "KString", "", "U", ("S", json.dumps(meta, sort_keys=True))),
+    )
     objects.add("AnimationLayer", ("L", layer_id), ("S", "BaseLayer\x00\x01AnimLayer"), ("S", ""))
     oo(layer_id, stack_id)
 
     def curve_node(model_id: int, prop: str, short: str, defaults, curves) -> None:
         node_id = ids()
         node = objects.add("AnimationCurveNode", ("L", node_id), ("S", f"{short}\x00\x01AnimCurveNode"), ("S", ""))
-        _props70(node, *[_p(f"d|{a}", "Number", "", "A", ("D", float(d))) for a, d in zip(_AXES, defaults,
-                                                                                            strict=True)])
+        _props70(
+            node, *[_p(f"d|{a}", "Number", "", "A", ("D", float(d))) for a, d in zip(_AXES, defaults, strict=True)]
+        )
         oo(node_id, layer_id)
         op(node_id, model_id, prop)
         counts["AnimationCurveNode"] += 1
@@ -264,44 +290,53 @@ def fbx_bytes(motion: Motion, kp: KeyPoses, *, meta: dict) -> bytes:
             curve_node(model_ids[j], "Lcl Rotation", "R", (0.0, 0.0, 0.0), rot_curves[j])
         if kp.translates[j]:
             tr = kp.translations[:, j] * cm
-            curve_node(model_ids[j], "Lcl Translation", "T", kp.rest_translations[j] * cm,
-                       [(a, tr[:, a]) for a in range(3)])
+            curve_node(
+                model_ids[j], "Lcl Translation", "T", kp.rest_translations[j] * cm, [(a, tr[:, a]) for a in range(3)]
+            )
 
     header = Node("FBXHeaderExtension")
     header.add("FBXHeaderVersion", ("I", 1003))
     header.add("FBXVersion", ("I", VERSION))
     header.add("EncryptionType", ("I", 0))
     stamp = header.add("CreationTimeStamp")
-    for field, value in (("Version", 1000), ("Year", 1970), ("Month", 1), ("Day", 1), ("Hour", 10), ("Minute", 0),
-                         ("Second", 0), ("Millisecond", 0)):
+    for field, value in (
+        ("Version", 1000),
+        ("Year", 1970),
+        ("Month", 1),
+        ("Day", 1),
+        ("Hour", 10),
+        ("Minute", 0),
+        ("Second", 0),
+        ("Millisecond", 0),
+    ):
         stamp.add(field, ("I", value))
     creator = f"keyposes {meta.get('keyposes_version', '')}".strip()
     header.add("Creator", ("S", creator))
 
     settings = Node("GlobalSettings")
     settings.add("Version", ("I", 1000))
-    _props70(settings,
-             _p("UpAxis", "int", "Integer", "", ("I", 1)),
-             _p("UpAxisSign", "int", "Integer", "", ("I", 1)),
-             _p("FrontAxis", "int", "Integer", "", ("I", 2)),
-             _p("FrontAxisSign", "int", "Integer", "", ("I", 1)),
-             _p("CoordAxis", "int", "Integer", "", ("I", 0)),
-             _p("CoordAxisSign", "int", "Integer", "", ("I", 1)),
-             _p("OriginalUpAxis", "int", "Integer", "", ("I", 1)),
-             _p("OriginalUpAxisSign", "int", "Integer", "", ("I", 1)),
-             _p("UnitScaleFactor", "double", "Number", "", ("D", 1.0)),
-             _p("OriginalUnitScaleFactor", "double", "Number", "", ("D", 1.0)),
-             _p("TimeMode", "enum", "", "", ("I", time_mode(fps))),
-             _p("TimeSpanStart", "KTime", "Time", "", ("L", 0)),
-             _p("TimeSpanStop", "KTime", "Time", "", ("L", t_end)),
-             _p("CustomFrameRate", "double", "Number", "", ("D", fps)))
+    _props70(
+        settings,
+        _p("UpAxis", "int", "Integer", "", ("I", 1)),
+        _p("UpAxisSign", "int", "Integer", "", ("I", 1)),
+        _p("FrontAxis", "int", "Integer", "", ("I", 2)),
+        _p("FrontAxisSign", "int", "Integer", "", ("I", 1)),
+        _p("CoordAxis", "int", "Integer", "", ("I", 0)),
+        _p("CoordAxisSign", "int", "Integer", "", ("I", 1)),
+        _p("OriginalUpAxis", "int", "Integer", "", ("I", 1)),
+        _p("OriginalUpAxisSign", "int", "Integer", "", ("I", 1)),
+        _p("UnitScaleFactor", "double", "Number", "", ("D", 1.0)),
+        _p("OriginalUnitScaleFactor", "double", "Number", "", ("D", 1.0)),
+        _p("TimeMode", "enum", "", "", ("I", time_mode(fps))),
+        _p("TimeSpanStart", "KTime", "Time", "", ("L", 0)),
+        _p("TimeSpanStop", "KTime", "Time", "", ("L", t_end)),
+        _p("CustomFrameRate", "double", "Number", "", ("D", fps)),
+    )
 
     documents = Node("Documents")
     documents.add("Count", ("I", 1))
     doc = documents.add("Document", ("L", ids()), ("S", "Scene"), ("S", "Scene"))
-    _props70(doc,
-             _p("SourceObject", "object", "", ""),
-             _p("ActiveAnimStackName", "KString", "", "", ("S", stack_name)))
+    _props70(doc, _p("SourceObject", "object", "", ""), _p("ActiveAnimStackName", "KString", "", "", ("S", stack_name)))
     doc.add("RootNode", ("L", 0))
 
     definitions = Node("Definitions")
@@ -318,7 +353,17 @@ def fbx_bytes(motion: Motion, kp: KeyPoses, *, meta: dict) -> bytes:
     take.add("LocalTime", ("L", 0), ("L", t_end))
     take.add("ReferenceTime", ("L", 0), ("L", t_end))
 
-    top = [header, Node("FileId", [("R", FILE_ID)]), Node("CreationTime", [("S", CREATION_TIME)]),
-           Node("Creator", [("S", creator)]), settings, documents, Node("References"), definitions, objects,
-           connections, takes]
+    top = [
+        header,
+        Node("FileId", [("R", FILE_ID)]),
+        Node("CreationTime", [("S", CREATION_TIME)]),
+        Node("Creator", [("S", creator)]),
+        settings,
+        documents,
+        Node("References"),
+        definitions,
+        objects,
+        connections,
+        takes,
+    ]
     return encode(top)

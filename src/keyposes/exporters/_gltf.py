@@ -106,8 +106,11 @@ def skeleton_gltf(kp: KeyPoses, *, interpolation: str, meta: dict):
         children[j].append(n + e)
     nodes = []
     for j in range(n):
-        nodes.append(g.Node(name=kp.names[j], translation=[float(x) for x in kp.rest_translations[j]],
-                            children=children[j] or []))
+        nodes.append(
+            g.Node(
+                name=kp.names[j], translation=[float(x) for x in kp.rest_translations[j]], children=children[j] or []
+            )
+        )
     end_names = []
     taken = set(kp.names)
     for j, off in kp.end_sites:
@@ -129,8 +132,12 @@ def skeleton_gltf(kp: KeyPoses, *, interpolation: str, meta: dict):
     ibm[:, :3, 3] = -rest
     ibm_acc = blob.add(np.transpose(ibm, (0, 2, 1)), "MAT4")
     roots = [j for j in range(n) if kp.parents[j] < 0]
-    skin = g.Skin(name=meta.get("name") or "skeleton", joints=list(range(len(nodes))), inverseBindMatrices=ibm_acc,
-                  skeleton=roots[0] if len(roots) == 1 else None)
+    skin = g.Skin(
+        name=meta.get("name") or "skeleton",
+        joints=list(range(len(nodes))),
+        inverseBindMatrices=ibm_acc,
+        skeleton=roots[0] if len(roots) == 1 else None,
+    )
 
     times = blob.add(kp.times, "SCALAR", minmax=True)
     mode = "LINEAR" if interpolation == "linear" else "CUBICSPLINE"
@@ -144,16 +151,20 @@ def skeleton_gltf(kp: KeyPoses, *, interpolation: str, meta: dict):
             frames = kp.frame_rotations[:, j][:, [1, 2, 3, 0]]
             out = _sampler_output(blob, vals, frames.reshape(n_span, 4), rows, kp.frame_time, "VEC4", interpolation)
             samplers.append(g.AnimationSampler(input=times, output=out, interpolation=mode))
-            channels.append(g.AnimationChannel(sampler=len(samplers) - 1,
-                                               target=g.AnimationChannelTarget(node=j, path="rotation")))
+            channels.append(
+                g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=j, path="rotation"))
+            )
         if kp.translates[j]:
-            out = _sampler_output(blob, kp.translations[:, j], kp.frame_translations[:, j], rows, kp.frame_time,
-                                  "VEC3", interpolation)
+            out = _sampler_output(
+                blob, kp.translations[:, j], kp.frame_translations[:, j], rows, kp.frame_time, "VEC3", interpolation
+            )
             samplers.append(g.AnimationSampler(input=times, output=out, interpolation=mode))
-            channels.append(g.AnimationChannel(sampler=len(samplers) - 1,
-                                               target=g.AnimationChannelTarget(node=j, path="translation")))
-    animation = g.Animation(name=meta.get("name") or "keys", samplers=samplers, channels=channels,
-                            extras=_extras(meta))
+            channels.append(
+                g.AnimationChannel(
+                    sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=j, path="translation")
+                )
+            )
+    animation = g.Animation(name=meta.get("name") or "keys", samplers=samplers, channels=channels, extras=_extras(meta))
     return _finish(g, blob, nodes, roots, animation, meta, skins=[skin])
 
 
@@ -170,17 +181,20 @@ def markers_gltf(mk: MarkerKeys, *, interpolation: str, meta: dict):
     rows = mk.keys - mk.keys[0]
     for i in present:
         nodes.append(g.Node(name=mk.names[i], translation=[float(x) for x in mk.positions[0, i]]))
-        out = _sampler_output(blob, mk.positions[:, i], mk.frame_positions[:, i], rows, mk.frame_time, "VEC3",
-                              interpolation)
+        out = _sampler_output(
+            blob, mk.positions[:, i], mk.frame_positions[:, i], rows, mk.frame_time, "VEC3", interpolation
+        )
         samplers.append(g.AnimationSampler(input=times, output=out, interpolation=mode))
-        channels.append(g.AnimationChannel(sampler=len(samplers) - 1,
-                                           target=g.AnimationChannelTarget(node=len(nodes) - 1, path="translation")))
+        channels.append(
+            g.AnimationChannel(
+                sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=len(nodes) - 1, path="translation")
+            )
+        )
     meta = dict(meta)
     absent = [mk.names[i] for i in range(len(mk.names)) if not mk.present[i]]
     if absent:
         meta["markers_without_samples"] = absent
-    animation = g.Animation(name=meta.get("name") or "keys", samplers=samplers, channels=channels,
-                            extras=_extras(meta))
+    animation = g.Animation(name=meta.get("name") or "keys", samplers=samplers, channels=channels, extras=_extras(meta))
     return _finish(g, blob, nodes, [0], animation, meta)
 
 

@@ -38,9 +38,7 @@ def check_file_keys(keys, n_frames: int) -> np.ndarray:
     k = np.asarray(keys)
     if k.ndim != 1 or k.size < 2:
         raise SettingsError("export needs at least two keys (a 1-D list of file frame indices)")
-    if not np.issubdtype(k.dtype, np.integer) and (
-        not np.all(np.isfinite(k)) or not np.all(np.equal(np.mod(k, 1), 0))
-    ):
+    if not np.issubdtype(k.dtype, np.integer) and (not np.all(np.isfinite(k)) or not np.all(np.equal(np.mod(k, 1), 0))):
         raise SettingsError("keys must be whole frame indices")
     k = k.astype(np.int64)
     if np.any(np.diff(k) <= 0):

@@ -87,10 +87,13 @@ def usd_stage(kp: KeyPoses, *, meta: dict, end_joints: bool = False):
     anim.CreateScalesAttr(Vt.Vec3hArray([Gf.Vec3h(1.0, 1.0, 1.0)] * n))
     for i, r in enumerate(rows):
         q = kp.rotations[i]
-        rot_attr.Set(Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z)) for w, x, y, z in q]),
-                     Usd.TimeCode(float(r)))
-        tr_attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(kp.translations[i], dtype=np.float32)),
-                    Usd.TimeCode(float(r)))
+        rot_attr.Set(
+            Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z)) for w, x, y, z in q]),
+            Usd.TimeCode(float(r)),
+        )
+        tr_attr.Set(
+            Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(kp.translations[i], dtype=np.float32)), Usd.TimeCode(float(r))
+        )
     UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
     UsdSkel.BindingAPI.Apply(root.GetPrim())
     return stage

@@ -14,8 +14,17 @@ from keyposes.errors import FormatError, OutputError, SettingsError
 from keyposes.io.bvh import ExtraMotionWarning, TruncatedMotionWarning, read_bvh, write_bvh
 from keyposes.io.c3d import read_c3d
 
-__all__ = ["read", "read_all", "write", "read_bvh", "write_bvh", "read_c3d", "TruncatedMotionWarning",
-           "ExtraMotionWarning", "READ_SUFFIXES"]
+__all__ = [
+    "read",
+    "read_all",
+    "write",
+    "read_bvh",
+    "write_bvh",
+    "read_c3d",
+    "TruncatedMotionWarning",
+    "ExtraMotionWarning",
+    "READ_SUFFIXES",
+]
 
 READ_SUFFIXES = (".bvh", ".c3d", ".fbx", ".asf", ".amc", ".npz")
 

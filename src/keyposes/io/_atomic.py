@@ -19,8 +19,15 @@ from pathlib import Path
 
 from keyposes.errors import OutputError
 
-__all__ = ["StaleTemporaryWarning", "atomic_write_bytes", "atomic_write_text", "check_writable",
-           "fresh_append_file", "same_file", "stale_temporaries"]
+__all__ = [
+    "StaleTemporaryWarning",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "check_writable",
+    "fresh_append_file",
+    "same_file",
+    "stale_temporaries",
+]
 
 
 class StaleTemporaryWarning(UserWarning):
@@ -94,8 +101,12 @@ def _remove_stale(directory: Path, path: Path) -> None:
             os.unlink(p)
             removed.append(p.name)
     if removed:
-        warnings.warn(f"{path}: removed {len(removed)} temporary file{'s' if len(removed) != 1 else ''} an "
-                      f"interrupted write of it left: {', '.join(removed)}", StaleTemporaryWarning, stacklevel=4)
+        warnings.warn(
+            f"{path}: removed {len(removed)} temporary file{'s' if len(removed) != 1 else ''} an "
+            f"interrupted write of it left: {', '.join(removed)}",
+            StaleTemporaryWarning,
+            stacklevel=4,
+        )
 
 
 def _open_temporary(path, protect) -> tuple[Path, Path, int, str]:
@@ -225,8 +236,11 @@ def fresh_append_file(path) -> int:
         st = None
     if st is not None and not stat.S_ISREG(st.st_mode):
         what = "a symbolic link" if stat.S_ISLNK(st.st_mode) else "not a regular file"
-        raise OutputError(f"is {what}: keyposes never writes through a link or into a special file; "
-                          "remove it, or give another output folder", path=str(path))
+        raise OutputError(
+            f"is {what}: keyposes never writes through a link or into a special file; "
+            "remove it, or give another output folder",
+            path=str(path),
+        )
     directory = path.parent if str(path.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=directory)
     try:

@@ -74,16 +74,20 @@ def _parse_motion(lines, start, n_channels, n_declared, path, *, allow_truncated
             f"{path}:{first}: 'Frames:' declares {n_declared} frames but {count} more motion "
             f"line{'s' if count != 1 else ''} follow{'s' if count == 1 else ''}; read the declared "
             f"{n_declared} and ignored the rest",
-            ExtraMotionWarning, stacklevel=3,
+            ExtraMotionWarning,
+            stacklevel=3,
         )
     if values.shape[0] < n_declared:
-        message = (f"'Frames:' declares {n_declared} frames but the file holds "
-                   f"{values.shape[0]} motion lines")
+        message = f"'Frames:' declares {n_declared} frames but the file holds {values.shape[0]} motion lines"
         if not allow_truncated:
-            raise FormatError(message + " (--allow-truncated, or allow_truncated=True in Python, reads them anyway)",
-                              path=path, line=_last_line(lines))
-        warnings.warn(f"{path}: {message}; reading the {values.shape[0]} frames present",
-                      TruncatedMotionWarning, stacklevel=3)
+            raise FormatError(
+                message + " (--allow-truncated, or allow_truncated=True in Python, reads them anyway)",
+                path=path,
+                line=_last_line(lines),
+            )
+        warnings.warn(
+            f"{path}: {message}; reading the {values.shape[0]} frames present", TruncatedMotionWarning, stacklevel=3
+        )
     return values
 
 
@@ -123,11 +127,18 @@ def _scan_motion(lines, start, n_channels, n_declared, path, *, allow_truncated)
             if cut_off and allow_truncated:
                 # The cut-off last line of a truncated file: drop it, the caller warns.
                 break
-            hint = (" (the file looks cut off; --allow-truncated, or allow_truncated=True in Python, "
-                    "reads the frames before it)") if cut_off else ""
+            hint = (
+                (
+                    " (the file looks cut off; --allow-truncated, or allow_truncated=True in Python, "
+                    "reads the frames before it)"
+                )
+                if cut_off
+                else ""
+            )
             raise FormatError(
                 f"expected {n_channels} values on motion line {len(rows) + 1}, found {len(words)}{hint}",
-                path=path, line=line,
+                path=path,
+                line=line,
             )
         row = [parse_float(w) for w in words]
         if None in row:
@@ -135,7 +146,8 @@ def _scan_motion(lines, start, n_channels, n_declared, path, *, allow_truncated)
             raise FormatError(
                 f"value {col + 1} of motion line {len(rows) + 1} is {quote(words[col])}, "
                 "expected a finite decimal number",
-                path=path, line=line,
+                path=path,
+                line=line,
             )
         rows.append(row)
     return np.array(rows, dtype=np.float64).reshape(-1, n_channels), None

@@ -226,15 +226,21 @@ def _parameters(
             ptype = _int8(data[body]) if body < bound else 0
             n_dims = data[body + 1] if body + 1 < bound else 0
             if ptype not in _TYPE_SIZES or n_dims > 7:
-                stop(body, f"parameter {name!r} has data type {ptype} and {n_dims} dimensions "
-                           "(expected type -1, 1, 2 or 4 and at most 7 dimensions)")
+                stop(
+                    body,
+                    f"parameter {name!r} has data type {ptype} and {n_dims} dimensions "
+                    "(expected type -1, 1, 2 or 4 and at most 7 dimensions)",
+                )
                 break
             dims = tuple(data[body + 2 : body + 2 + n_dims])
             n_bytes = _TYPE_SIZES[ptype] * math.prod(dims)
             start = body + 2 + n_dims
             if start + n_bytes > bound:
-                stop(start, f"the {n_bytes} data bytes of parameter {name!r} run past the end of the parameter "
-                            f"section (byte offset {bound})")
+                stop(
+                    start,
+                    f"the {n_bytes} data bytes of parameter {name!r} run past the end of the parameter "
+                    f"section (byte offset {bound})",
+                )
                 break
             raw.setdefault(gid, {})[name] = Parameter(ptype, dims, start, data[start : start + n_bytes])
             end = start + n_bytes

@@ -138,7 +138,7 @@ def _parse_binary(data: bytes, arrays: bool) -> tuple[int, FBXNode]:
         pos += head.size
         if end_offset > end or end_offset < pos + name_len + props_len:
             raise ContainerError(f"record end {end_offset} outside its parent (ends at {end})", offset=start)
-        name = data[pos:pos + name_len].decode("latin-1")
+        name = data[pos : pos + name_len].decode("latin-1")
         pos += name_len
         props_end = pos + props_len
         node = FBXNode(name)
@@ -146,8 +146,7 @@ def _parse_binary(data: bytes, arrays: bool) -> tuple[int, FBXNode]:
             value, pos = _binary_prop(data, pos, props_end, arrays)
             node.props.append(value)
         if pos != props_end:
-            raise ContainerError(f"{name!r}: properties take {pos - start} bytes, record says {props_len}",
-                                 offset=pos)
+            raise ContainerError(f"{name!r}: properties take {pos - start} bytes, record says {props_len}", offset=pos)
         parent.children.append(node)
         if pos == end_offset:
             continue  # no children
@@ -182,7 +181,7 @@ def _binary_prop(data: bytes, pos: int, end: int, arrays: bool):
         pos += 4
         if pos + length > end:
             raise ContainerError(f"string of {length} bytes runs past its record", offset=pos)
-        return bytes(data[pos:pos + length]), pos + length
+        return bytes(data[pos : pos + length]), pos + length
     if code in _ARRAY_TYPES:
         if pos + 12 > end:
             raise ContainerError("array header cut off", offset=pos)
@@ -193,11 +192,10 @@ def _binary_prop(data: bytes, pos: int, end: int, arrays: bool):
             raise ContainerError(f"array of {length} bytes runs past its record", offset=at)
         dtype = np.dtype(_ARRAY_TYPES[code])
         expected = count * dtype.itemsize
-        raw = data[pos:pos + length]
+        raw = data[pos : pos + length]
         if encoding == 0:
             if length != expected:
-                raise ContainerError(f"array of {count} {code} takes {expected} bytes, record says {length}",
-                                     offset=at)
+                raise ContainerError(f"array of {count} {code} takes {expected} bytes, record says {length}", offset=at)
         elif encoding == 1:
             if not arrays:
                 return None, pos + length
@@ -242,7 +240,7 @@ def _parse_ascii(data: bytes) -> FBXNode:
     while pos < n:
         m = match(data, pos)
         if m is None:
-            snippet = data[pos:pos + 20].decode("latin-1", "replace")
+            snippet = data[pos : pos + 20].decode("latin-1", "replace")
             raise ContainerError(f"unexpected text {snippet!r}", line=line)
         kind = m.lastgroup
         text = m.group()
@@ -254,8 +252,11 @@ def _parse_ascii(data: bytes) -> FBXNode:
             if current is not None and not in_array and not _continues(data, pos):
                 current = None
             continue
-        if in_array and kind not in ("number", "comma", "close") and not (kind == "key" and text[:1] == b"a"
-                                                                         and text[1:].strip() == b":"):
+        if (
+            in_array
+            and kind not in ("number", "comma", "close")
+            and not (kind == "key" and text[:1] == b"a" and text[1:].strip() == b":")
+        ):
             raise ContainerError(f"{text[:20].decode('latin-1', 'replace')!r} inside a number array", line=line)
         if kind == "key":
             name = text[:-1].strip().decode("latin-1")
@@ -367,12 +368,12 @@ def _continues(data: bytes, pos: int) -> bool:
     i = pos
     while i < len(data) and data[i] in b" \t\r":
         i += 1
-    if i < len(data) and data[i:i + 1] in (b",", b"{"):
+    if i < len(data) and data[i : i + 1] in (b",", b"{"):
         return True
     j = pos - 2
     while j >= 0 and data[j] in b" \t\r":
         j -= 1
-    return j >= 0 and data[j:j + 1] == b","
+    return j >= 0 and data[j : j + 1] == b","
 
 
 class _ArrayMark:

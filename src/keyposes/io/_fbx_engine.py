@@ -135,13 +135,18 @@ def extract(path: str, take: str | None, rate: float) -> dict:
     stacks = list(scene.anim_stacks)
     takes = [(str(s.name), float(s.time_begin), float(s.time_end)) for s in stacks]
     out: dict[str, Any] = {
-        "names": names, "parents": np.array(parents, dtype=np.int64), "bone": np.array(bone, dtype=bool),
-        "rotation_order": np.array(order, dtype=np.int64), "inherit_mode": np.array(inherit, dtype=np.int64),
+        "names": names,
+        "parents": np.array(parents, dtype=np.int64),
+        "bone": np.array(bone, dtype=bool),
+        "rotation_order": np.array(order, dtype=np.int64),
+        "inherit_mode": np.array(inherit, dtype=np.int64),
         "rest_t": np.array(rest_t, dtype=np.float64).reshape(-1, 3),
         "rest_q": np.array(rest_q, dtype=np.float64).reshape(-1, 4),
         "rest_s": np.array(rest_s, dtype=np.float64).reshape(-1, 3),
         "rest_world": np.array(rest_world, dtype=np.float64).reshape(-1, 3, 4),
-        "takes": takes, "take": -1, "baked": {},
+        "takes": takes,
+        "take": -1,
+        "baked": {},
     }
     if take is not None:
         wanted = [i for i, t in enumerate(takes) if t[0] == take]
@@ -154,14 +159,21 @@ def extract(path: str, take: str | None, rate: float) -> dict:
         name, begin, end = takes[i]
         span = (end - begin) * rate
         if not (np.isfinite(span) and span < MAX_FRAMES):
-            too_long = (f"take {name!r} spans {end - begin:.6g} s, {span:.6g} frames at {rate:.6g} fps; "
-                        f"keyposes reads at most {MAX_FRAMES:,} frames")
+            too_long = (
+                f"take {name!r} spans {end - begin:.6g} s, {span:.6g} frames at {rate:.6g} fps; "
+                f"keyposes reads at most {MAX_FRAMES:,} frames"
+            )
             if take is not None:
                 raise Refused(too_long)
             skipped.append(too_long)
             continue
-        baked = pufbx.bake_anim(scene, stacks[i].anim, resample_rate=float(rate),
-                                max_keyframe_segments=_NO_LIMIT, minimum_sample_rate=_NO_LIMIT)
+        baked = pufbx.bake_anim(
+            scene,
+            stacks[i].anim,
+            resample_rate=float(rate),
+            max_keyframe_segments=_NO_LIMIT,
+            minimum_sample_rate=_NO_LIMIT,
+        )
         keys = {}
         for bn in baked.modified_nodes:
             k = index.get(int(bn.typed_id))
@@ -228,11 +240,19 @@ class EngineProcess:
 
     def _start(self) -> subprocess.Popen:
         src = str(Path(__file__).resolve().parents[2])  # the folder holding the keyposes package
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [src, os.environ.get("PYTHONPATH")])),
-                   OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", PYTHONWARNINGS="ignore")
+        env = dict(
+            os.environ,
+            PYTHONPATH=os.pathsep.join(filter(None, [src, os.environ.get("PYTHONPATH")])),
+            OMP_NUM_THREADS="1",
+            OPENBLAS_NUM_THREADS="1",
+            PYTHONWARNINGS="ignore",
+        )
         return subprocess.Popen(
             [sys.executable, "-c", "import sys; from keyposes.io._fbx_engine import serve; sys.exit(serve())"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            env=env,
         )
 
     def warm_up(self) -> None:

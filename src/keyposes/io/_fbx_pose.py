@@ -26,8 +26,15 @@ import numpy as np
 
 from keyposes.rotations import matrix_to_quat, quat_to_euler, quat_to_matrix, slerp, unwrap_degrees
 
-__all__ = ["bones_needed", "sample_local", "world_matrices", "skeleton_channels", "axis_matrix", "MOVING_CM",
-           "BVH_ORDERS"]
+__all__ = [
+    "bones_needed",
+    "sample_local",
+    "world_matrices",
+    "skeleton_channels",
+    "axis_matrix",
+    "MOVING_CM",
+    "BVH_ORDERS",
+]
 
 # ufbx_rotation_order: XYZ, XZY, YZX, YXZ, ZXY, ZYX, SPHERIC -> BVH channel order (reversed letters)
 BVH_ORDERS = ("ZYX", "YZX", "XZY", "ZXY", "YXZ", "XYZ", "ZYX")
@@ -92,8 +99,7 @@ def sample_local(scene: dict, times: np.ndarray, nodes: np.ndarray) -> tuple[np.
     return t, q, s
 
 
-def world_matrices(parents: np.ndarray, inherit: np.ndarray, t: np.ndarray, q: np.ndarray,
-                   s: np.ndarray) -> np.ndarray:
+def world_matrices(parents: np.ndarray, inherit: np.ndarray, t: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
     """World matrices of nodes listed parents-first, shape (n_frames, n_nodes, 3, 4).
 
     ``parents`` index into the same list (-1: the scene root). A node that ignores its
@@ -162,8 +168,14 @@ def _polar(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r, spread
 
 
-def skeleton_channels(world: np.ndarray, joint_parents: np.ndarray, orders: list[str], axes: np.ndarray,
-                      cm_per_unit: float, rest_world: np.ndarray | None = None):
+def skeleton_channels(
+    world: np.ndarray,
+    joint_parents: np.ndarray,
+    orders: list[str],
+    axes: np.ndarray,
+    cm_per_unit: float,
+    rest_world: np.ndarray | None = None,
+):
     """Channels of a BVH-style skeleton that reproduce ``world``'s joint positions.
 
     Parameters

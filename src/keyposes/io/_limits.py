@@ -23,8 +23,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MAX_ANGLE_DEG", "MAX_FRAME_TIME", "MAX_LENGTH_CM", "MIN_FRAME_TIME", "first_past", "first_too_long",
-           "frame_time_problem"]
+__all__ = [
+    "MAX_ANGLE_DEG",
+    "MAX_FRAME_TIME",
+    "MAX_LENGTH_CM",
+    "MIN_FRAME_TIME",
+    "first_past",
+    "first_too_long",
+    "frame_time_problem",
+]
 
 MAX_LENGTH_CM = 1e10
 MAX_ANGLE_DEG = 1e100
@@ -39,10 +46,15 @@ def frame_time_problem(frame_time: float, n_frames: int = 0) -> str | None:
     """
     if MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
         return None
-    rate = "an infinite frame rate" if frame_time == 0 or not np.isfinite(1.0 / frame_time) else (
-        f"{1.0 / frame_time:.6g} frames a second")
-    return (f"the frame time {frame_time:g} s ({rate}) is outside {MIN_FRAME_TIME:g} .. "
-            f"{MAX_FRAME_TIME:g} s, the range keyposes measures clips in")
+    rate = (
+        "an infinite frame rate"
+        if frame_time == 0 or not np.isfinite(1.0 / frame_time)
+        else (f"{1.0 / frame_time:.6g} frames a second")
+    )
+    return (
+        f"the frame time {frame_time:g} s ({rate}) is outside {MIN_FRAME_TIME:g} .. "
+        f"{MAX_FRAME_TIME:g} s, the range keyposes measures clips in"
+    )
 
 
 def first_past(values, limit: float) -> tuple[int, ...] | None:

@@ -93,7 +93,8 @@ class NpzArchive:
         if len(data) != count * dtype.itemsize:
             raise self.error(
                 f"declares {count * dtype.itemsize} bytes of data for shape {shape}, the archive holds {len(data)}",
-                name)
+                name,
+            )
         a = np.frombuffer(data, dtype=dtype, count=count)
         return a.reshape(shape[::-1]).T if fortran else a.reshape(shape)
 
@@ -123,7 +124,9 @@ class NpzArchive:
         if count * dtype.itemsize > info.file_size:
             raise self.error(
                 f"declares shape {shape} ({count * dtype.itemsize} bytes), more than its {info.file_size} "
-                "bytes in the archive", name)
+                "bytes in the archive",
+                name,
+            )
         return tuple(int(d) for d in shape), dtype, bool(fortran)
 
 

@@ -99,20 +99,21 @@ def read_amass(path, *, body_model=None, length_unit=None) -> Motion:
             offsets = rest - np.where(parents[:, None] >= 0, rest[np.maximum(parents, 0)], 0.0)
             root_position = trans + rest[0]
         if not (np.isfinite(rest).all() and np.isfinite(offsets).all()) or np.abs(rest).max() > MAX_CM / 100.0:
-            raise FormatError(f"array 'betas': gives the body model {model.path} joints past {MAX_CM:g} cm",
-                              path=p)
+            raise FormatError(f"array 'betas': gives the body model {model.path} joints past {MAX_CM:g} cm", path=p)
         _within_reach(npz_path=p, name="trans", a=root_position)
     with np.errstate(all="ignore"):  # a rotation vector near the float limit: refused just below
         orders, angles = euler_channels(rotvecs)
     if not np.isfinite(angles).all():
         frame, joint = (int(i) for i in np.argwhere(~np.isfinite(angles))[0][:2])
         big = float(np.abs(rotvecs[frame, joint]).max())
-        raise FormatError(f"array 'poses': the rotation of joint {layout.names[joint]} at frame {frame} is too "
-                          f"large to be a rotation (a component of {big:.3g} rad)", path=p)
+        raise FormatError(
+            f"array 'poses': the rotation of joint {layout.names[joint]} at frame {frame} is too "
+            f"large to be a rotation (a component of {big:.3g} rad)",
+            path=p,
+        )
     channels = [tuple(f"{c}rotation" for c in order) for order in orders]
     channels[0] = POSITION_CHANNELS + channels[0]
-    skeleton = Skeleton(names=layout.names, parents=np.array(layout.parents), offsets=offsets,
-                        channels=tuple(channels))
+    skeleton = Skeleton(names=layout.names, parents=np.array(layout.parents), offsets=offsets, channels=tuple(channels))
     values = np.concatenate([root_position, angles.reshape(n, -1)], axis=1)
     if length_unit is None:
         unit, cm = "m", 100.0
@@ -125,14 +126,27 @@ def read_amass(path, *, body_model=None, length_unit=None) -> Motion:
         "gender": gender,
         "n_betas": None if betas is None else int(betas.size),
         "body_model": None if model is None else model.path,
-        "positions": (f"from the body model {model.path} and the file's betas" if model is not None else
-                      "unavailable: no body model given (--body-model), so the bones have no lengths"),
+        "positions": (
+            f"from the body model {model.path} and the file's betas"
+            if model is not None
+            else "unavailable: no body model given (--body-model), so the bones have no lengths"
+        ),
         "up_axis": "z",
     }
     if surface is not None:
         meta["surface_model_type"] = surface
-    return Motion(values=values, frame_time=1.0 / fps, skeleton=skeleton, source=p, format="amass",
-                  length_unit=unit, cm_per_unit=cm, meta=meta, up_axis="z", positions_known=model is not None)
+    return Motion(
+        values=values,
+        frame_time=1.0 / fps,
+        skeleton=skeleton,
+        source=p,
+        format="amass",
+        length_unit=unit,
+        cm_per_unit=cm,
+        meta=meta,
+        up_axis="z",
+        positions_known=model is not None,
+    )
 
 
 def holds_no_motion(path) -> bool:
@@ -193,8 +207,10 @@ def _within_reach(*, npz_path: str, name: str, a: np.ndarray) -> None:
         bad = ~(np.abs(a) <= MAX_CM / 100.0)
     if bad.any():
         frame = int(np.argwhere(bad)[0][0])
-        raise FormatError(f"array {name!r}: at frame {frame} the pelvis is {np.abs(a[frame]).max():.3g} m away, past "
-                          f"{MAX_CM:g} cm", path=npz_path)
+        raise FormatError(
+            f"array {name!r}: at frame {frame} the pelvis is {np.abs(a[frame]).max():.3g} m away, past {MAX_CM:g} cm",
+            path=npz_path,
+        )
 
 
 def _model(body_model, layout: Layout, path: str) -> BodyModel | None:
@@ -204,7 +220,9 @@ def _model(body_model, layout: Layout, path: str) -> BodyModel | None:
     if model.layout is not layout:
         raise FormatError(
             f"the motion is {layout.name} ({layout.n_joints} joints) and the body model {model.path} is "
-            f"{model.layout.name} ({model.layout.n_joints} joints): give a {layout.name} model", path=path)
+            f"{model.layout.name} ({model.layout.n_joints} joints): give a {layout.name} model",
+            path=path,
+        )
     return model
 
 
@@ -236,13 +254,18 @@ def _poses(npz: NpzArchive) -> tuple[Layout, np.ndarray]:
         also = f" (missing {', '.join(missing)})" if parts_present else ""
         raise npz.error(
             "missing: an AMASS motion has 'poses' (SMPL+H, SMPL-X) or the SMPL-X parts "
-            f"{', '.join(name for name, _ in SMPLX_PARTS)}{also}", "poses")
+            f"{', '.join(name for name, _ in SMPLX_PARTS)}{also}",
+            "poses",
+        )
     poses = None
     if "poses" in npz:
         shape, _ = npz.header("poses")
         if len(shape) != 2 or layout_of_width(shape[1]) is None:
-            raise npz.error(f"has shape {shape}, expected (n_frames, 156) (SMPL+H), (n_frames, 165) (SMPL-X) "
-                            "or (n_frames, 72) (SMPL)", "poses")
+            raise npz.error(
+                f"has shape {shape}, expected (n_frames, 156) (SMPL+H), (n_frames, 165) (SMPL-X) "
+                "or (n_frames, 72) (SMPL)",
+                "poses",
+            )
         poses = _finite(npz, "poses", _numeric(npz, "poses", None))
     if len(parts_present) == len(SMPLX_PARTS):
         if poses is not None:
@@ -259,8 +282,11 @@ def _poses(npz: NpzArchive) -> tuple[Layout, np.ndarray]:
                 raise npz.error(f"has shape {poses.shape}; the SMPL-X parts make {joined.shape}", "poses")
             diff = np.abs(poses - joined).max(initial=0.0)
             if diff > 1e-6:
-                raise npz.error(f"differs from its SMPL-X parts (root_orient, pose_body, pose_jaw, pose_eye, "
-                                f"pose_hand) by up to {diff:.3g} rad", "poses")
+                raise npz.error(
+                    f"differs from its SMPL-X parts (root_orient, pose_body, pose_jaw, pose_eye, "
+                    f"pose_hand) by up to {diff:.3g} rad",
+                    "poses",
+                )
         poses = joined
     assert poses is not None
     if poses.shape[0] == 0:
@@ -281,8 +307,11 @@ def _rate(npz: NpzArchive) -> float:
     if not (np.isfinite(fps) and fps > 0):
         raise npz.error(f"is {fps!r}, expected a positive number of frames per second", name)
     if not _FPS_RANGE[0] <= fps <= _FPS_RANGE[1]:
-        raise npz.error(f"is {fps:g} frames per second, outside {_FPS_RANGE[0]:.3g} .. {_FPS_RANGE[1]:g}, the "
-                        "range keyposes measures clips in", name)
+        raise npz.error(
+            f"is {fps:g} frames per second, outside {_FPS_RANGE[0]:.3g} .. {_FPS_RANGE[1]:g}, the "
+            "range keyposes measures clips in",
+            name,
+        )
     return fps
 
 
@@ -299,4 +328,3 @@ def _text(npz: NpzArchive, name: str) -> str | None:
     value = npz.array(name).reshape(-1)[0]
     text = value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)
     return text.strip() or None
-

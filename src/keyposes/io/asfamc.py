@@ -116,14 +116,16 @@ def _lines(path, kind: str):
     if nul >= 0:
         raise FormatError(
             f"NUL byte at byte offset {nul}: this is a binary file, {expected}",
-            path=str(path), line=line_of_offset(raw, nul),
+            path=str(path),
+            line=line_of_offset(raw, nul),
         )
     control = _CONTROL.search(raw)
     if control:
         at = control.start()
         raise FormatError(
             f"control byte 0x{raw[at]:02x} at byte offset {at}: this is a binary file, {expected}",
-            path=str(path), line=line_of_offset(raw, at),
+            path=str(path),
+            line=line_of_offset(raw, at),
         )
     try:
         text = raw.decode("ascii") if raw.isascii() else raw.decode("utf-8-sig")
@@ -133,7 +135,8 @@ def _lines(path, kind: str):
             raise FormatError(
                 f"byte 0x{raw[exc.start]:02x} at byte offset {exc.start} is not UTF-8 text and "
                 f"{100 * high / len(raw):.0f} % of the bytes are not ASCII: this is a binary file, {expected}",
-                path=str(path), line=line_of_offset(raw, exc.start),
+                path=str(path),
+                line=line_of_offset(raw, exc.start),
             ) from None
         text = raw.decode("latin-1")  # an 8-bit text file (e.g. an accented comment)
     # Lines end at LF, CRLF or a lone CR, numbered as an editor numbers them.
@@ -200,7 +203,11 @@ def read_asf(asf_path) -> AsfSkeleton:
     units: dict = {}
     length_scale = 1.0
     root: dict[str, Any] = {
-        "order": None, "axis": "XYZ", "position": np.zeros(3), "orientation": np.zeros(3), "line": None,
+        "order": None,
+        "axis": "XYZ",
+        "position": np.zeros(3),
+        "orientation": np.zeros(3),
+        "line": None,
     }
     bones: dict[str, _Bone] = {}
     bone: _Bone | None = None
@@ -226,12 +233,16 @@ def read_asf(asf_path) -> AsfSkeleton:
                 value = float(_floats(tok[1:], path, n, f"units {key}", 1)[0])
                 if key == "length":
                     if not (value > 0 and np.isfinite(_INCH_CM / value)):
-                        raise FormatError(f"':units length' must be positive (and 2.54 / length finite), "
-                                          f"found {tok[1]}", path=path, line=n)
+                        raise FormatError(
+                            f"':units length' must be positive (and 2.54 / length finite), found {tok[1]}",
+                            path=path,
+                            line=n,
+                        )
                     length_scale = value
             elif key == "angle" and not units[key].lower().startswith(("deg", "rad")):
-                raise FormatError(f"expected ':units angle deg' or 'rad', found {_quote(units[key])}",
-                                  path=path, line=n)
+                raise FormatError(
+                    f"expected ':units angle deg' or 'rad', found {_quote(units[key])}", path=path, line=n
+                )
         elif section == "root":
             if key == "order":
                 root["order"] = tuple(t.lower() for t in tok[1:])
@@ -249,15 +260,20 @@ def read_asf(asf_path) -> AsfSkeleton:
                 if not bone.name:
                     raise FormatError("bone has no name", path=path, line=bone.line)
                 if bone.direction is None or bone.length is None:
-                    raise FormatError(f"bone {_quote(bone.name)} needs a direction and a length",
-                                      path=path, line=bone.line)
+                    raise FormatError(
+                        f"bone {_quote(bone.name)} needs a direction and a length", path=path, line=bone.line
+                    )
                 if bone.axis is None:
                     bone.axis = np.zeros(3)
                 if bone.name in bones or bone.name == "root":
                     raise FormatError(f"bone {_quote(bone.name)} defined twice", path=path, line=bone.line)
                 if len(bones) >= MAX_JOINTS:
-                    raise FormatError(f"more than {MAX_JOINTS} bones; at most {MAX_JOINTS} are read "
-                                      "(real skeletons have a few hundred at most)", path=path, line=bone.line)
+                    raise FormatError(
+                        f"more than {MAX_JOINTS} bones; at most {MAX_JOINTS} are read "
+                        "(real skeletons have a few hundred at most)",
+                        path=path,
+                        line=bone.line,
+                    )
                 bones[bone.name] = bone
                 bone = None
             elif bone is None:
@@ -326,8 +342,11 @@ def read_asf(asf_path) -> AsfSkeleton:
     while stack:
         name, parent_index, depth = stack.pop()
         if depth > MAX_DEPTH:
-            raise FormatError(f"bone {_quote(name)} is {depth} bones below the root; at most {MAX_DEPTH} are read",
-                              path=path, line=hierarchy_line[name])
+            raise FormatError(
+                f"bone {_quote(name)} is {depth} bones below the root; at most {MAX_DEPTH} are read",
+                path=path,
+                line=hierarchy_line[name],
+            )
         order.append(name)
         parents.append(parent_index)
         me = len(order) - 1
@@ -335,8 +354,9 @@ def read_asf(asf_path) -> AsfSkeleton:
     attached = set(order)
     missing = [b for b in bones if b not in attached]
     if missing:
-        raise FormatError(f"bone {_quote(missing[0])} is not attached to the hierarchy",
-                          path=path, line=bones[missing[0]].line)
+        raise FormatError(
+            f"bone {_quote(missing[0])} is not attached to the hierarchy", path=path, line=bones[missing[0]].line
+        )
 
     angle_unit = units.get("angle", "deg").lower()
     to_deg = 1.0 if angle_unit.startswith("deg") else 180.0 / np.pi
@@ -382,8 +402,11 @@ def read_asf(asf_path) -> AsfSkeleton:
         else:
             name = order[bad_site[0]]
         line = bones[name].line if name in bones else root["line"]
-        raise FormatError(f"{_quote(name)}: direction * length, or the axis converted to degrees, overflows "
-                          "the float64 range", path=path, line=line)
+        raise FormatError(
+            f"{_quote(name)}: direction * length, or the axis converted to degrees, overflows the float64 range",
+            path=path,
+            line=line,
+        )
     skeleton = Skeleton(
         names=tuple(order),
         parents=np.array(parents),
@@ -459,8 +482,9 @@ def _read_amc(path, asf: AsfSkeleton):
         current[name] = _floats(tok[1:], path, n, f"{_quote(name)} ({width[name]} degrees of freedom)", width[name])
     close()
     if not frames:
-        raise FormatError("file ends without a frame (expected a frame number, then one line per segment)",
-                          path=path, line=last_line)
+        raise FormatError(
+            "file ends without a frame (expected a frame number, then one line per segment)", path=path, line=last_line
+        )
     data = {}
     for name in needed:
         data[name] = np.array([f[name] for f in frames])
@@ -507,8 +531,11 @@ def read_asfamc(asf_path, amc_path, *, length_unit=None, frame_time: float = 1.0
         _convert(asf, data, values, starts, to_deg)
     if not np.isfinite(values).all():
         f = int(np.argmin(np.isfinite(values).all(axis=1)))
-        raise FormatError(f"frame {first + f}: a value overflows the float64 range when converted to degrees",
-                          path=amc, line=frame_lines[f])
+        raise FormatError(
+            f"frame {first + f}: a value overflows the float64 range when converted to degrees",
+            path=amc,
+            line=frame_lines[f],
+        )
 
     from keyposes.units import UnitDetection, rest_extent
 
@@ -517,8 +544,9 @@ def read_asfamc(asf_path, amc_path, *, length_unit=None, frame_time: float = 1.0
     if (problem := frame_time_problem(float(frame_time))) is not None:
         raise SettingsError(f"{amc}: frame_time: {problem}")
     extent = rest_extent(skeleton)
-    detection = UnitDetection(name, cm, "given" if length_unit is not None else "stated", "high",
-                              extent=extent, height_cm=extent * cm)
+    detection = UnitDetection(
+        name, cm, "given" if length_unit is not None else "stated", "high", extent=extent, height_cm=extent * cm
+    )
     return Motion(
         values=values,
         frame_time=float(frame_time),
@@ -539,30 +567,36 @@ def read_asfamc(asf_path, amc_path, *, length_unit=None, frame_time: float = 1.0
     )
 
 
-def _check_lengths(asf: AsfSkeleton, values, frame_lines, first: int, cm_per_unit: float, asf_path: str,
-                   amc_path: str) -> None:
+def _check_lengths(
+    asf: AsfSkeleton, values, frame_lines, first: int, cm_per_unit: float, asf_path: str, amc_path: str
+) -> None:
     """Refuse a bone or root translation past :data:`~keyposes.io._limits.MAX_LENGTH_CM`, at its line."""
     sk = asf.skeleton
 
     def refuse(what: str, value: float, path: str, line) -> FormatError:
-        return FormatError(f"{what} is {value:g} file units, {value * cm_per_unit:g} cm: more than "
-                           f"{MAX_LENGTH_CM:g} cm, beyond any capture", path=path, line=line)
+        return FormatError(
+            f"{what} is {value:g} file units, {value * cm_per_unit:g} cm: more than "
+            f"{MAX_LENGTH_CM:g} cm, beyond any capture",
+            path=path,
+            line=line,
+        )
 
     bad = first_too_long(sk.offsets, cm_per_unit)
     if bad is not None:
         j = bad[0]
         segment = asf.order[sk.parents[j]] if j > 0 else "root"  # a joint's offset is its parent bone
-        raise refuse(f"{_quote(segment)}: direction * length", float(sk.offsets[bad]), asf_path,
-                     asf.lines.get(segment))
+        raise refuse(f"{_quote(segment)}: direction * length", float(sk.offsets[bad]), asf_path, asf.lines.get(segment))
     for j, offset in sk.end_sites:
         bad = first_too_long(offset, cm_per_unit)
         if bad is not None:
-            raise refuse(f"{_quote(asf.order[j])}: direction * length", float(offset[bad]), asf_path,
-                         asf.lines.get(asf.order[j]))
+            raise refuse(
+                f"{_quote(asf.order[j])}: direction * length", float(offset[bad]), asf_path, asf.lines.get(asf.order[j])
+            )
     bad = first_too_long(values[:, :3], cm_per_unit)  # the root's translation channels
     if bad is not None:
-        raise refuse(f"the root translation of frame {first + bad[0]}", float(values[bad]), amc_path,
-                     frame_lines[bad[0]])
+        raise refuse(
+            f"the root translation of frame {first + bad[0]}", float(values[bad]), amc_path, frame_lines[bad[0]]
+        )
 
 
 def _convert(asf: AsfSkeleton, data, values, starts, to_deg) -> None:

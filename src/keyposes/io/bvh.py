@@ -60,6 +60,7 @@ _CHANNEL_NAMES = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _FRAMES = re.compile(r"Frames\s*:\s*(\S*)\s*$", re.IGNORECASE)
 _FRAME_TIME = re.compile(r"Frame\s+Time\s*:\s*(\S*)\s*$", re.IGNORECASE)
 
+
 def read_bvh(path, *, length_unit=None, allow_truncated: bool = False) -> Motion:
     """Read a BVH file into a :class:`~keyposes.motion.Motion`.
 
@@ -133,8 +134,9 @@ def read_bvh(path, *, length_unit=None, allow_truncated: bool = False) -> Motion
     )
 
 
-def _check_lengths(skeleton: Skeleton, values: np.ndarray, cm_per_unit: float, offset_lines, lines, data_start,
-                   path: str) -> None:
+def _check_lengths(
+    skeleton: Skeleton, values: np.ndarray, cm_per_unit: float, offset_lines, lines, data_start, path: str
+) -> None:
     """Refuse an offset or position channel past :data:`~keyposes.io._limits.MAX_LENGTH_CM`, or a
     rotation channel past :data:`~keyposes.io._limits.MAX_ANGLE_DEG`, at its line.
 
@@ -143,9 +145,13 @@ def _check_lengths(skeleton: Skeleton, values: np.ndarray, cm_per_unit: float, o
     joint_lines, site_lines = offset_lines
 
     def refuse(what: str, value: float, line: int) -> FormatError:
-        return FormatError(f"{what} is {value:g} file units, {value * cm_per_unit:g} cm: more than "
-                           f"{MAX_LENGTH_CM:g} cm, beyond any capture (is the length unit right? "
-                           "--length-unit sets it)", path=path, line=line)
+        return FormatError(
+            f"{what} is {value:g} file units, {value * cm_per_unit:g} cm: more than "
+            f"{MAX_LENGTH_CM:g} cm, beyond any capture (is the length unit right? "
+            "--length-unit sets it)",
+            path=path,
+            line=line,
+        )
 
     bad = first_too_long(skeleton.offsets, cm_per_unit)
     if bad is not None:
@@ -160,15 +166,22 @@ def _check_lengths(skeleton: Skeleton, values: np.ndarray, cm_per_unit: float, o
     bad = first_too_long(values[:, columns], cm_per_unit)
     if bad is not None:
         row, col = bad
-        raise refuse(f"position channel {names[columns[col]]} of motion line {row + 1}",
-                     float(values[row, columns[col]]), _nth_data_line(lines, data_start, row))
+        raise refuse(
+            f"position channel {names[columns[col]]} of motion line {row + 1}",
+            float(values[row, columns[col]]),
+            _nth_data_line(lines, data_start, row),
+        )
     angles = [i for i, name in enumerate(names) if name.rsplit(".", 1)[-1] not in POSITION_CHANNELS]
     bad = first_past(values[:, angles], MAX_ANGLE_DEG)
     if bad is not None:
         row, col = bad
-        raise FormatError(f"rotation channel {names[angles[col]]} of motion line {row + 1} is "
-                          f"{values[row, angles[col]]:g} degrees: more than {MAX_ANGLE_DEG:g}, past what can be "
-                          "unwrapped and measured", path=path, line=_nth_data_line(lines, data_start, row))
+        raise FormatError(
+            f"rotation channel {names[angles[col]]} of motion line {row + 1} is "
+            f"{values[row, angles[col]]:g} degrees: more than {MAX_ANGLE_DEG:g}, past what can be "
+            "unwrapped and measured",
+            path=path,
+            line=_nth_data_line(lines, data_start, row),
+        )
 
 
 def _read_lines(path: str) -> list[str]:
@@ -286,12 +299,19 @@ def _parse_header(lines: list[str], path: str):
 
     def open_joint(parent: int, keyword: str, keyword_line: int) -> None:
         if len(stack) > MAX_DEPTH:
-            raise FormatError(f"{keyword} nested {len(stack)} levels deep; at most {MAX_DEPTH} are read "
-                              "(no skeleton is that deep: the braces are probably wrong)",
-                              path=path, line=keyword_line)
+            raise FormatError(
+                f"{keyword} nested {len(stack)} levels deep; at most {MAX_DEPTH} are read "
+                "(no skeleton is that deep: the braces are probably wrong)",
+                path=path,
+                line=keyword_line,
+            )
         if len(names) >= MAX_JOINTS:
-            raise FormatError(f"more than {MAX_JOINTS} joints; at most {MAX_JOINTS} are read "
-                              "(real skeletons have a few hundred at most)", path=path, line=keyword_line)
+            raise FormatError(
+                f"more than {MAX_JOINTS} joints; at most {MAX_JOINTS} are read "
+                "(real skeletons have a few hundred at most)",
+                path=path,
+                line=keyword_line,
+            )
         # The name is the rest of the line (names with spaces exist); '{' may end it.
         words = tok.rest_of_line()
         brace_on_line = bool(words) and words[-1] == "{"
@@ -364,8 +384,7 @@ def _parse_header(lines: list[str], path: str):
         elif upper == "END":
             parse_end_site(top.index)
         elif upper in ("MOTION", "ROOT"):
-            raise tok.error(f"expected '}}' closing {top.keyword} {top.name} (opened at line {top.line}), "
-                            f"found {word}")
+            raise tok.error(f"expected '}}' closing {top.keyword} {top.name} (opened at line {top.line}), found {word}")
         else:
             raise tok.error(f"expected OFFSET, CHANNELS, JOINT, End Site or '}}' in {top.name}, found {quote(word)}")
     if not names:
@@ -380,24 +399,33 @@ def _parse_header(lines: list[str], path: str):
         # Header lines are matched whole: "Frames:\t802", "Frame Time: .0083333".
         if not tok._fill():
             missing = "a 'Frames:' line" if frames is None else "a 'Frame Time:' line"
-            raise FormatError(f"file ends, expected {missing} after MOTION (line {motion_line})",
-                              path=path, line=_last_line(lines))
+            raise FormatError(
+                f"file ends, expected {missing} after MOTION (line {motion_line})", path=path, line=_last_line(lines)
+            )
         text = " ".join(tok.rest_of_line())
         line = tok.line
         if (m := _FRAMES.fullmatch(text)) and frames is None:
             frames = parse_int(m.group(1))
             if frames is None:
-                raise FormatError(f"expected a whole number of frames >= 0 (ASCII digits, at most "
-                                  f"{MAX_INT_DIGITS}), found {quote(m.group(1))}", path=path, line=line)
+                raise FormatError(
+                    f"expected a whole number of frames >= 0 (ASCII digits, at most "
+                    f"{MAX_INT_DIGITS}), found {quote(m.group(1))}",
+                    path=path,
+                    line=line,
+                )
         elif (m := _FRAME_TIME.fullmatch(text)) and frame_time is None:
             value = m.group(1)
             frame_time = parse_float(value)
             if frame_time is None:
-                raise FormatError(f"expected a frame time in seconds (a finite decimal number), found {quote(value)}",
-                                  path=path, line=line)
+                raise FormatError(
+                    f"expected a frame time in seconds (a finite decimal number), found {quote(value)}",
+                    path=path,
+                    line=line,
+                )
             if not frame_time > 0:
-                raise FormatError(f"frame time must be a positive number of seconds, found {value}",
-                                  path=path, line=line)
+                raise FormatError(
+                    f"frame time must be a positive number of seconds, found {value}", path=path, line=line
+                )
             if (problem := frame_time_problem(frame_time)) is not None:
                 raise FormatError(problem, path=path, line=line)
         else:
@@ -411,8 +439,9 @@ def _parse_header(lines: list[str], path: str):
         end_sites=tuple(end_sites),
     )
     if skeleton.n_channels == 0:
-        raise FormatError("the hierarchy declares no CHANNELS, so there is no motion to read",
-                          path=path, line=motion_line)
+        raise FormatError(
+            "the hierarchy declares no CHANNELS, so there is no motion to read", path=path, line=motion_line
+        )
     return skeleton, frames, frame_time, tok.i, (offset_lines, site_lines)
 
 
@@ -428,7 +457,8 @@ def _parse_channels(tok: _Tokens, joint: str) -> tuple[str, ...]:
     if len(words) != count:
         raise FormatError(
             f"CHANNELS declares {count} channels for {joint} but names {len(words)}: {quote(' '.join(words))}",
-            path=tok.path, line=line,
+            path=tok.path,
+            line=line,
         )
     out = []
     for word in words:
@@ -437,7 +467,8 @@ def _parse_channels(tok: _Tokens, joint: str) -> tuple[str, ...]:
             raise FormatError(
                 f"unknown channel {quote(word)} in {joint}; expected one of "
                 + ", ".join(POSITION_CHANNELS + ROTATION_CHANNELS),
-                path=tok.path, line=line,
+                path=tok.path,
+                line=line,
             )
         if name in out:
             raise FormatError(f"channel {name} appears twice in {joint}", path=tok.path, line=line)

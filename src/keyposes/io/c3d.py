@@ -227,8 +227,11 @@ def _motion(layout: Layout, data: bytes, path: str, length_unit, allow_truncated
     never = [m for m, k in zip(markers, n_missing, strict=True) if k == n_frames]
     if never:
         shown = ", ".join(never[:10]) + (f" and {len(never) - 10} more" if len(never) > 10 else "")
-        _warn(path, data_offset, f"{len(never)} of {n_points} markers never seen in any frame, left out of "
-                                 f"every error: {shown}")
+        _warn(
+            path,
+            data_offset,
+            f"{len(never)} of {n_points} markers never seen in any frame, left out of every error: {shown}",
+        )
     return Motion(
         values=values,
         frame_time=1.0 / rate,

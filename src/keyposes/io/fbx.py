@@ -35,14 +35,38 @@ from keyposes.io._fbx_engine import EngineCrash, EngineProcess, Refused, engine_
 from keyposes.io._text import require_regular_file
 from keyposes.motion import Motion, Skeleton
 
-__all__ = ["read_fbx", "fbx_takes", "fbx_settings", "fbx_key_times", "warm_up", "FBXSettings", "FBXScaleWarning",
-           "FBX_TICKS_PER_SECOND"]
+__all__ = [
+    "read_fbx",
+    "fbx_takes",
+    "fbx_settings",
+    "fbx_key_times",
+    "warm_up",
+    "FBXSettings",
+    "FBXScaleWarning",
+    "FBX_TICKS_PER_SECOND",
+]
 
 FBX_TICKS_PER_SECOND = 46186158000
 # FbxTime::EMode -> frames per second (0 is "default", which ufbx and Blender take as 24)
 _TIME_MODES = {
-    0: 24.0, 1: 120.0, 2: 100.0, 3: 60.0, 4: 50.0, 5: 48.0, 6: 30.0, 7: 30.0, 8: 30000 / 1001, 9: 30000 / 1001,
-    10: 25.0, 11: 24.0, 12: 1000.0, 13: 24000 / 1001, 15: 96.0, 16: 72.0, 17: 60000 / 1001, 18: 120000 / 1001,
+    0: 24.0,
+    1: 120.0,
+    2: 100.0,
+    3: 60.0,
+    4: 50.0,
+    5: 48.0,
+    6: 30.0,
+    7: 30.0,
+    8: 30000 / 1001,
+    9: 30000 / 1001,
+    10: 25.0,
+    11: 24.0,
+    12: 1000.0,
+    13: 24000 / 1001,
+    15: 96.0,
+    16: 72.0,
+    17: 60000 / 1001,
+    18: 120000 / 1001,
 }
 _CUSTOM = 14
 # A joint whose world scale differs between axes by more than this (a ratio) is reported:
@@ -173,11 +197,28 @@ def _settings(version: int | None, root: container.FBXNode) -> FBXSettings:
     if not (unit > 0 and math.isfinite(unit)) or unit > 1e12 or unit < 1e-12:
         raise ValueError(f"GlobalSettings UnitScaleFactor {unit!r} is not a positive scale")
     stated = "UpAxis" in props
-    axes = tuple(int(get(name, d)) for name, d in (("UpAxis", 1), ("UpAxisSign", 1), ("FrontAxis", 2),
-                                                     ("FrontAxisSign", 1), ("CoordAxis", 0), ("CoordAxisSign", 1)))
+    axes = tuple(
+        int(get(name, d))
+        for name, d in (
+            ("UpAxis", 1),
+            ("UpAxisSign", 1),
+            ("FrontAxis", 2),
+            ("FrontAxisSign", 1),
+            ("CoordAxis", 0),
+            ("CoordAxisSign", 1),
+        )
+    )
     pose.axis_matrix(*axes)  # three different axes, or ValueError
-    return FBXSettings(version=version, binary=binary, creator=creator, fps=fps, fps_source=source,
-                       unit_scale=unit, axes=axes, axes_stated=stated)  # type: ignore[arg-type]
+    return FBXSettings(
+        version=version,
+        binary=binary,
+        creator=creator,
+        fps=fps,
+        fps_source=source,
+        unit_scale=unit,
+        axes=axes,  # type: ignore[arg-type]
+        axes_stated=stated,
+    )
 
 
 def _container(path: Path, arrays: bool = False) -> tuple[int | None, container.FBXNode]:
@@ -235,8 +276,9 @@ def _scene(path: Path, take: str | None, fps: float) -> dict:
     try:
         return _engine.request(str(path.resolve()), take, fps)
     except EngineCrash as exc:
-        raise FormatError(f"{exc}; the file is malformed in a way keyposes' own checks did not catch",
-                          path=str(path)) from None
+        raise FormatError(
+            f"{exc}; the file is malformed in a way keyposes' own checks did not catch", path=str(path)
+        ) from None
     except Refused as exc:
         raise FormatError(str(exc), path=str(path)) from None
     except RuntimeError as exc:
@@ -257,8 +299,9 @@ def fbx_takes(path) -> list[dict]:
     path = Path(os.fspath(path))
     settings = fbx_settings(path)
     scene = _scene(path, "\x00no take\x00", settings.fps)
-    return [{"name": n, "start_s": b, "end_s": e, "frames": _take_frames(b, e, settings.fps)}
-            for n, b, e in scene["takes"]]
+    return [
+        {"name": n, "start_s": b, "end_s": e, "frames": _take_frames(b, e, settings.fps)} for n, b, e in scene["takes"]
+    ]
 
 
 def _joint_order(parents: np.ndarray, keep: np.ndarray) -> list[int]:
@@ -329,13 +372,15 @@ def read_fbx(path, *, take: str | None = None, length_unit=None) -> Motion:
     takes = scene["takes"]
     take_names = ", ".join(repr(t[0]) for t in takes) or "none"
     if not bone.any():
-        raise FormatError("no skeleton: the file has no bones (LimbNode); keyposes reads skeletal animation only",
-                          path=str(path))
+        raise FormatError(
+            "no skeleton: the file has no bones (LimbNode); keyposes reads skeletal animation only", path=str(path)
+        )
     if take is not None and scene["take"] < 0:
         raise FormatError(f"no take named {take!r}; the file's takes: {take_names}", path=str(path))
     if scene["take"] < 0:
-        raise FormatError(f"no skeleton animation: no take animates the {int(bone.sum())} bones "
-                          f"(takes: {take_names})", path=str(path))
+        raise FormatError(
+            f"no skeleton animation: no take animates the {int(bone.sum())} bones (takes: {take_names})", path=str(path)
+        )
     name, begin, end = takes[scene["take"]]
     n_frames = _take_frames(begin, end, fps)
     times = begin + np.arange(n_frames) / fps
@@ -367,28 +412,53 @@ def read_fbx(path, *, take: str | None = None, length_unit=None) -> Motion:
     rest = scene["rest_world"][np.array(joints, dtype=np.int64)]
     with np.errstate(all="ignore"):
         offsets, channels, values, spread = pose.skeleton_channels(
-            world[:, joint_cols], np.array(joint_parents, dtype=np.int64), orders, axes, cm_per_unit, rest)
+            world[:, joint_cols], np.array(joint_parents, dtype=np.int64), orders, axes, cm_per_unit, rest
+        )
     if not (np.isfinite(values).all() and np.isfinite(offsets).all()):
-        raise FormatError("the evaluated transforms are not finite (a zero or infinite scale in the file?)",
-                          path=str(path))
+        raise FormatError(
+            "the evaluated transforms are not finite (a zero or infinite scale in the file?)", path=str(path)
+        )
     joint_names = _unique([names[n] or f"joint{i}" for i, n in enumerate(joints)])
-    skeleton = Skeleton(names=tuple(joint_names), parents=np.array(joint_parents, dtype=np.int64),
-                        offsets=offsets, channels=tuple(channels))
+    skeleton = Skeleton(
+        names=tuple(joint_names),
+        parents=np.array(joint_parents, dtype=np.int64),
+        offsets=offsets,
+        channels=tuple(channels),
+    )
     if spread > SCALE_SPREAD_WARNING:
-        warnings.warn(FBXScaleWarning(f"{path}: a bone is scaled non-uniformly (axis ratio {spread:.3f}); "
-                                      "joint positions are kept, the bone's shape is not"), stacklevel=2)
+        warnings.warn(
+            FBXScaleWarning(
+                f"{path}: a bone is scaled non-uniformly (axis ratio {spread:.3f}); "
+                "joint positions are kept, the bone's shape is not"
+            ),
+            stacklevel=2,
+        )
     up, up_sign, front, front_sign = settings.axes[:4]
     meta = {
-        "fbx_version": settings.version, "binary": settings.binary, "creator": settings.creator,
-        "take": name, "take_start_s": begin,
+        "fbx_version": settings.version,
+        "binary": settings.binary,
+        "creator": settings.creator,
+        "take": name,
+        "take_start_s": begin,
         "takes": [{"name": n, "start_s": b, "end_s": e, "frames": _take_frames(b, e, fps)} for n, b, e in takes],
-        "fps_source": settings.fps_source, "unit_scale_factor": settings.unit_scale,
-        "axes": (f"up {'+' if up_sign >= 0 else '-'}{'XYZ'[up]}, front {'+' if front_sign >= 0 else '-'}"
-                 f"{'XYZ'[front]}" + ("" if settings.axes_stated else " (not stated; assumed)")),
+        "fps_source": settings.fps_source,
+        "unit_scale_factor": settings.unit_scale,
+        "axes": (
+            f"up {'+' if up_sign >= 0 else '-'}{'XYZ'[up]}, front {'+' if front_sign >= 0 else '-'}"
+            f"{'XYZ'[front]}" + ("" if settings.axes_stated else " (not stated; assumed)")
+        ),
         "max_scale_spread": spread,
     }
-    return Motion(values=values, frame_time=1.0 / fps, skeleton=skeleton, source=str(path), format="fbx",
-                  length_unit=unit_name, cm_per_unit=cm_per_unit, meta=meta)
+    return Motion(
+        values=values,
+        frame_time=1.0 / fps,
+        skeleton=skeleton,
+        source=str(path),
+        format="fbx",
+        length_unit=unit_name,
+        cm_per_unit=cm_per_unit,
+        meta=meta,
+    )
 
 
 def _unique(names: list[str]) -> list[str]:

@@ -43,9 +43,28 @@ __all__ = ["BODY_JOINTS", "LAYOUTS", "MAX_CM", "BodyModel", "Layout", "layout_of
 MAX_CM = 1e10
 #: The 22 body joints every SMPL-family model shares, in model order.
 BODY_JOINTS = (
-    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2", "left_ankle",
-    "right_ankle", "spine3", "left_foot", "right_foot", "neck", "left_collar", "right_collar", "head",
-    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
+    "pelvis",
+    "left_hip",
+    "right_hip",
+    "spine1",
+    "left_knee",
+    "right_knee",
+    "spine2",
+    "left_ankle",
+    "right_ankle",
+    "spine3",
+    "left_foot",
+    "right_foot",
+    "neck",
+    "left_collar",
+    "right_collar",
+    "head",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
 )
 _BODY_PARENTS = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19)
 _FINGERS = ("index", "middle", "pinky", "ring", "thumb")  # the MANO order, three joints each
@@ -96,8 +115,9 @@ def _layouts() -> dict[str, Layout]:
     smplh = Layout("SMPL+H", tuple(body_n + ln + rn), tuple(body_p + lp + rp))
     ln, lp = _hand("left", 20, 25)
     rn, rp = _hand("right", 21, 40)
-    smplx = Layout("SMPL-X", tuple(body_n + ["jaw", "left_eye", "right_eye"] + ln + rn),
-                   tuple(body_p + [15, 15, 15] + lp + rp))
+    smplx = Layout(
+        "SMPL-X", tuple(body_n + ["jaw", "left_eye", "right_eye"] + ln + rn), tuple(body_p + [15, 15, 15] + lp + rp)
+    )
     return {layout.name: layout for layout in (smpl, smplh, smplx)}
 
 
@@ -203,9 +223,14 @@ def _npz_arrays(path: str) -> dict[str, np.ndarray]:
 # plain containers of their state. Anything else (chumpy's Ch, a callable smuggled in with
 # __reduce__) is refused before it is constructed.
 _ALLOWED = {
-    ("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "_reconstruct"),
-    ("numpy.core.multiarray", "scalar"), ("numpy._core.multiarray", "scalar"),
-    ("numpy", "ndarray"), ("numpy", "dtype"), ("copyreg", "_reconstructor"), ("builtins", "object"),
+    ("numpy.core.multiarray", "_reconstruct"),
+    ("numpy._core.multiarray", "_reconstruct"),
+    ("numpy.core.multiarray", "scalar"),
+    ("numpy._core.multiarray", "scalar"),
+    ("numpy", "ndarray"),
+    ("numpy", "dtype"),
+    ("copyreg", "_reconstructor"),
+    ("builtins", "object"),
     ("_codecs", "encode"),  # how protocol 2 stores bytes (an array's data): text to bytes, nothing else
 }
 _MULTIARRAY = "numpy._core.multiarray" if importlib.util.find_spec("numpy._core") else "numpy.core.multiarray"
@@ -233,8 +258,10 @@ def _pkl_arrays(path: str) -> dict[str, np.ndarray]:
     except pickle.UnpicklingError as exc:
         what = str(exc)
         if what.startswith("chumpy"):
-            why = (f"holds chumpy objects ({what}), which keyposes does not load; convert the model to .npz "
-                   "(its v_template, shapedirs, J_regressor and kintree_table as arrays) where chumpy is installed")
+            why = (
+                f"holds chumpy objects ({what}), which keyposes does not load; convert the model to .npz "
+                "(its v_template, shapedirs, J_regressor and kintree_table as arrays) where chumpy is installed"
+            )
         else:
             why = f"holds a {what} object: keyposes unpickles only NumPy arrays and SciPy sparse matrices"
         raise FormatError(why, path=path) from None
@@ -259,8 +286,9 @@ def _pkl_arrays(path: str) -> dict[str, np.ndarray]:
 
 def _numeric(path: str, name: str, a: np.ndarray, ndim: int) -> np.ndarray:
     if a.dtype.kind not in "fiu" or a.ndim != ndim:
-        raise FormatError(f"array {name!r}: has shape {a.shape} and dtype {a.dtype}, expected a "
-                          f"{ndim}-D array of numbers", path=path)
+        raise FormatError(
+            f"array {name!r}: has shape {a.shape} and dtype {a.dtype}, expected a {ndim}-D array of numbers", path=path
+        )
     a = a.astype(np.float64)
     if not np.isfinite(a).all():
         raise FormatError(f"array {name!r}: holds values that are not finite", path=path)
@@ -283,13 +311,15 @@ def _body_model(path: str, arrays: dict[str, np.ndarray]) -> BodyModel:
         raise FormatError(f"array 'J_regressor': has shape {reg.shape}, expected (n_joints, {n_v})", path=path)
     layout = layout_of_joints(reg.shape[0])
     if layout is None:
-        raise FormatError(f"array 'J_regressor': regresses {reg.shape[0]} joints; SMPL has 24, SMPL+H 52, "
-                          "SMPL-X 55", path=path)
+        raise FormatError(
+            f"array 'J_regressor': regresses {reg.shape[0]} joints; SMPL has 24, SMPL+H 52, SMPL-X 55", path=path
+        )
     if "kintree_table" in arrays:
         kin = arrays["kintree_table"]
         if kin.dtype.kind not in "iuf" or kin.shape != (2, layout.n_joints):
-            raise FormatError(f"array 'kintree_table': has shape {kin.shape}, expected (2, {layout.n_joints})",
-                              path=path)
+            raise FormatError(
+                f"array 'kintree_table': has shape {kin.shape}, expected (2, {layout.n_joints})", path=path
+            )
         parents = np.array(kin[0], dtype=np.float64)
         parents[0] = -1  # the root's entry is -1 or 2**32 - 1 depending on who saved it
         if not np.array_equal(parents, layout.parents):
@@ -298,8 +328,9 @@ def _body_model(path: str, arrays: dict[str, np.ndarray]) -> BodyModel:
         joints = reg @ v
         joint_dirs = np.tensordot(reg, dirs, axes=(1, 0))  # (J, 3, S)
     if not (np.isfinite(joints).all() and np.isfinite(joint_dirs).all()):
-        raise FormatError("array 'J_regressor': regresses joints that are not finite numbers (values too large)",
-                          path=path)
+        raise FormatError(
+            "array 'J_regressor': regresses joints that are not finite numbers (values too large)", path=path
+        )
     if np.abs(joints).max() > MAX_CM / 100.0:
         raise FormatError(f"array 'v_template': gives joints past {MAX_CM:g} cm", path=path)
     joints.setflags(write=False)

@@ -75,9 +75,7 @@ def save(fig, path, *, dpi=120):
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in SAVE_FORMATS:
-        raise ValueError(
-            f"cannot save a figure as {path.name!r}: the suffix must be one of {', '.join(SAVE_FORMATS)}"
-        )
+        raise ValueError(f"cannot save a figure as {path.name!r}: the suffix must be one of {', '.join(SAVE_FORMATS)}")
     figure = getattr(fig, "figure", fig) if not hasattr(fig, "savefig") else fig
     buf = io.BytesIO()
     figure.savefig(buf, format=suffix[1:], dpi=dpi, metadata=_metadata(suffix))

@@ -38,13 +38,26 @@ def _grouped_bars(ax, clips, methods, values, colors, fmt):
     for m_i, method in enumerate(methods):
         vals = np.array([values[c].get(method, np.nan) for c in range(len(clips))], dtype=float)
         pos = xs - 0.4 + width * (m_i + 0.5)
-        bars = ax.bar(pos, np.nan_to_num(vals, nan=0.0), width * 0.92, color=colors[method],
-                      label=method_label(method), gid="bars")
+        bars = ax.bar(
+            pos,
+            np.nan_to_num(vals, nan=0.0),
+            width * 0.92,
+            color=colors[method],
+            label=method_label(method),
+            gid="bars",
+        )
         for b, v in zip(bars, vals, strict=False):
             if np.isfinite(v):
-                ax.annotate(fmt(v), (b.get_x() + b.get_width() / 2, b.get_height()), xytext=(0, 2),
-                            textcoords="offset points", ha="center", va="bottom", fontsize=6,
-                            rotation=90 if n_m > 3 else 0)
+                ax.annotate(
+                    fmt(v),
+                    (b.get_x() + b.get_width() / 2, b.get_height()),
+                    xytext=(0, 2),
+                    textcoords="offset points",
+                    ha="center",
+                    va="bottom",
+                    fontsize=6,
+                    rotation=90 if n_m > 3 else 0,
+                )
     ax.set_xticks(xs)
     ax.set_xticklabels(clips)
     ax.grid(axis="y", alpha=0.25)
@@ -119,8 +132,9 @@ def plot_mae(comparisons, *, fig=None, metric="mae"):
     for i, (item, ax) in enumerate(zip(items, axes, strict=False)):
         clip, results = _results_of(item)
         names = list(results)
-        vals = np.array([np.nan if (v := getattr(results[m].result.errors, metric)) is None else float(v)
-                         for m in names])  # None: position errors of a clip without bone lengths
+        vals = np.array(
+            [np.nan if (v := getattr(results[m].result.errors, metric)) is None else float(v) for m in names]
+        )  # None: position errors of a clip without bone lengths
         counts = [len(results[m].keys) for m in names]
         bars = ax.bar(np.arange(len(names)), np.nan_to_num(vals), color=[colors[m] for m in names], gid="bars")
         best = int(np.nanargmin(vals)) if np.isfinite(vals).any() else -1
@@ -128,9 +142,16 @@ def plot_mae(comparisons, *, fig=None, metric="mae"):
         for i_b, (b, v) in enumerate(zip(bars, vals, strict=False)):
             if np.isfinite(v):
                 text = f"{v:.3g}" if same else f"{v:.3g}\n({counts[i_b]} keys)"
-                ax.annotate(("best\n" if i_b == best else "") + text, (b.get_x() + b.get_width() / 2, b.get_height()),
-                            xytext=(0, 2), textcoords="offset points", ha="center", va="bottom", fontsize=7,
-                            fontweight="bold" if i_b == best else "normal")
+                ax.annotate(
+                    ("best\n" if i_b == best else "") + text,
+                    (b.get_x() + b.get_width() / 2, b.get_height()),
+                    xytext=(0, 2),
+                    textcoords="offset points",
+                    ha="center",
+                    va="bottom",
+                    fontsize=7,
+                    fontweight="bold" if i_b == best else "normal",
+                )
         ax.set_xticks(np.arange(len(names)))
         ax.set_xticklabels([method_label(m) for m in names], rotation=35, ha="right", fontsize=7)
         keys_txt = f"{counts[0]} keys" if same else "key counts differ"
@@ -144,8 +165,13 @@ def plot_mae(comparisons, *, fig=None, metric="mae"):
         ax.set_visible(False)
     from matplotlib.patches import Patch
 
-    _legend(fig, handles=[Patch(color=colors[m], label=method_label(m)) for m in all_methods],
-               loc="outside lower center", ncol=min(len(all_methods), 6), fontsize="small")
+    _legend(
+        fig,
+        handles=[Patch(color=colors[m], label=method_label(m)) for m in all_methods],
+        loc="outside lower center",
+        ncol=min(len(all_methods), 6),
+        fontsize="small",
+    )
     what = "mean absolute channel error (paper's MAE)" if metric == "mae" else metric.replace("_", " ")
     fig.suptitle(f"Rebuild error by method: {what} (lower is better)")
     _fit_texts(fig)

@@ -65,8 +65,11 @@ def plot_contacts(ex, contacts=None, *, fig=None, time="frame"):
         ax.set_ylabel("height above the floor\nless resting height (cm)")
         drift = "" if e.stance_drift_max_cm is None else f"; stance drift up to {e.stance_drift_max_cm:.3g} cm"
         skate = "" if e.skate_cm is None else f", skate {e.skate_cm:.3g} cm/frame"
-        ratio = "" if e.skating_ratio is None else (
-            f", skating ratio {e.skating_ratio:.3f} (original {e.skating_ratio_original:.3f})")
+        ratio = (
+            ""
+            if e.skating_ratio is None
+            else (f", skating ratio {e.skating_ratio:.3f} (original {e.skating_ratio_original:.3f})")
+        )
         ax.set_title(f"Feet: {_describe(ex)}\nfloor {c.floor_cm:.3g} cm{drift}{skate}{ratio}", fontsize="medium")
         _legend(ax, loc="upper right", fontsize="x-small", ncol=2, framealpha=0.85)
     else:
@@ -78,11 +81,13 @@ def plot_contacts(ex, contacts=None, *, fig=None, time="frame"):
     for i, name in enumerate(c.names):
         y = len(rows) - 2 - i
         spans = [(x[a] - step / 2, (b - a + 1) * step) for a, b in c.spans()[name]]
-        lanes.broken_barh(spans, (y - 0.35, 0.7), facecolors=SIDE_COLORS[side(name)], alpha=0.75,
-                          gid=f"contacts:{name}")
+        lanes.broken_barh(
+            spans, (y - 0.35, 0.7), facecolors=SIDE_COLORS[side(name)], alpha=0.75, gid=f"contacts:{name}"
+        )
     lanes.scatter(x[c.apexes], np.ones(len(c.apexes)), marker="^", color=ORIGINAL_COLOR, s=30, gid="apexes")
-    lanes.broken_barh([(x[a] - step / 2, (b - a + 1) * step) for a, b in c.holds], (-0.35, 0.7),
-                      facecolors="0.5", gid="holds")
+    lanes.broken_barh(
+        [(x[a] - step / 2, (b - a + 1) * step) for a, b in c.holds], (-0.35, 0.7), facecolors="0.5", gid="holds"
+    )
     lanes.set_yticks(range(len(rows)), list(reversed(rows)), fontsize="small")
     lanes.set_ylim(-0.6, len(rows) - 0.4)
     lanes.set_xlim(x[0] - step / 2, x[-1] + step / 2)

@@ -59,14 +59,22 @@ def plot_curves(ex, *, ax=None, fig=None, time="frame", show_raw=True):
     emb = _embedding_label(ex.embedding_name)
     if show_raw and ex.Y is not None and ex.curves is not None:
         for d in range(n_dims):
-            ax.plot(x, ex.Y[:, d], color=CURVE_COLORS[d % 3], lw=0.6, alpha=0.3,
-                    label="unsmoothed" if d == 0 else None)
+            ax.plot(x, ex.Y[:, d], color=CURVE_COLORS[d % 3], lw=0.6, alpha=0.3, label="unsmoothed" if d == 0 else None)
     for d in range(n_dims):
         ax.plot(x, curves[:, d], color=CURVE_COLORS[d % 3], lw=1.0 if long else 1.6, label=f"{emb} {d + 1}")
     kx = np.repeat(x[keys], n_dims)
     ky = curves[keys].reshape(-1)
-    ax.scatter(kx, ky, s=6 if long else 18, color=KEY_COLOR, zorder=5, edgecolors="none" if long else "white",
-               linewidths=0.5, label=f"key frames ({len(keys)})", gid="keys")
+    ax.scatter(
+        kx,
+        ky,
+        s=6 if long else 18,
+        color=KEY_COLOR,
+        zorder=5,
+        edgecolors="none" if long else "white",
+        linewidths=0.5,
+        label=f"key frames ({len(keys)})",
+        gid="keys",
+    )
     ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(f"{emb} coordinate (arbitrary units)")
@@ -118,12 +126,20 @@ def plot_manifold(ex, *, ax=None, fig=None, smoothed=False, label_keys=True):
     lc.set_array(frames[:-1].astype(float))
     ax.add_collection(lc)
     keys = _keys(ex)
-    ax.scatter(Y[keys, 0], Y[keys, 1], Y[keys, 2], s=22, color=KEY_COLOR, depthshade=False,
-               edgecolors="white", linewidths=0.5, label=f"key frames ({len(keys)})", gid="keys")
-    ax.scatter(*Y[0, :3], s=50, marker="^", color="#2ca02c", depthshade=False,
-               label=f"start (frame {frames[0]})")
-    ax.scatter(*Y[-1, :3], s=50, marker="s", color="black", depthshade=False,
-               label=f"end (frame {frames[-1]})")
+    ax.scatter(
+        Y[keys, 0],
+        Y[keys, 1],
+        Y[keys, 2],
+        s=22,
+        color=KEY_COLOR,
+        depthshade=False,
+        edgecolors="white",
+        linewidths=0.5,
+        label=f"key frames ({len(keys)})",
+        gid="keys",
+    )
+    ax.scatter(*Y[0, :3], s=50, marker="^", color="#2ca02c", depthshade=False, label=f"start (frame {frames[0]})")
+    ax.scatter(*Y[-1, :3], s=50, marker="s", color="black", depthshade=False, label=f"end (frame {frames[-1]})")
     if label_keys and len(keys) <= 40:
         for k in keys:
             ax.text(Y[k, 0], Y[k, 1], Y[k, 2], f" {frames[k]}", fontsize=6, color="#7a1010")

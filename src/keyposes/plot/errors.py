@@ -56,12 +56,15 @@ def plot_errors(ex, comparison=None, *, fig=None, time="frame"):
     keys = _keys(ex)
     errors = ex.result.errors
     point = "marker" if ex.result.format == "c3d" else "joint"
-    panels = [(axes[0], ce, "mean |channel error|\n(deg; root translation in file units)", "", "channel"),
-              (axes[1], pe, f"mean {point} position\nerror (cm)", " cm", "position")]
+    panels = [
+        (axes[0], ce, "mean |channel error|\n(deg; root translation in file units)", "", "channel"),
+        (axes[1], pe, f"mean {point} position\nerror (cm)", " cm", "position"),
+    ]
     if not errors.positions_known:  # no bone lengths (AMASS without a body model): said, not drawn
         panels = panels[:1]
-        axes[1].text(0.5, 0.5, NO_POSITIONS, transform=axes[1].transAxes, ha="center", va="center", wrap=True,
-                     gid="no_positions")
+        axes[1].text(
+            0.5, 0.5, NO_POSITIONS, transform=axes[1].transAxes, ha="center", va="center", wrap=True, gid="no_positions"
+        )
         axes[1].set_axis_off()
     for ax, err, ylabel, unit, name in panels:
         ax.plot(x, err, color="#1f77b4", lw=1.2, label=f"{name} error (mean {_nanstat(np.nanmean, err):.3g}{unit})")
@@ -70,11 +73,18 @@ def plot_errors(ex, comparison=None, *, fig=None, time="frame"):
         # the note sits inside the axes, top left, clear of the legend (top right); a ring
         # marks the frame it names
         where = f"frame {x[worst]:g}" if time in ("frame", "frames") else f"{x[worst]:.2f} s"
-        ax.scatter([x[worst]], [err[worst]], s=60, facecolors="none", edgecolors="black", lw=1.0, zorder=6,
-                   gid="worst")
-        ax.text(0.01, 0.97, f"largest (ringed): {where}, {err[worst]:.3g}{unit}", transform=ax.transAxes,
-                ha="left", va="top", fontsize=8, gid="worst_note",
-                bbox=dict(boxstyle="round,pad=0.2", facecolor="white", edgecolor="none", alpha=0.85))
+        ax.scatter([x[worst]], [err[worst]], s=60, facecolors="none", edgecolors="black", lw=1.0, zorder=6, gid="worst")
+        ax.text(
+            0.01,
+            0.97,
+            f"largest (ringed): {where}, {err[worst]:.3g}{unit}",
+            transform=ax.transAxes,
+            ha="left",
+            va="top",
+            fontsize=8,
+            gid="worst_note",
+            bbox=dict(boxstyle="round,pad=0.2", facecolor="white", edgecolor="none", alpha=0.85),
+        )
         ax.set_ylabel(ylabel)
         ax.set_xlabel(xlabel)
         ax.set_xlim(x[0], x[-1])
@@ -86,13 +96,16 @@ def plot_errors(ex, comparison=None, *, fig=None, time="frame"):
         _legend(ax, loc="upper right", fontsize="small", framealpha=0.85)
     rebuild = ex.result.settings.rebuild
     how = describe_mode(rebuild, skeleton=ex.clip.skeleton is not None)
-    axes[0].set_title(f"Rebuild error over time: {_describe(ex)}\nchannels: linear interpolation between keys "
-                      "(the paper's)")
+    axes[0].set_title(
+        f"Rebuild error over time: {_describe(ex)}\nchannels: linear interpolation between keys (the paper's)"
+    )
     if errors.positions_known:
         axes[1].set_title(
             f"{point.capitalize()} positions ({how} between keys): p99 {errors.position_p99_cm:.3g} cm over every "
             f"{point} in every frame; worst {errors.position_max_cm:.3g} cm, {errors.position_max_joint} at frame "
-            f"{errors.position_max_frame}", fontsize="medium")
+            f"{errors.position_max_frame}",
+            fontsize="medium",
+        )
     if comparison is not None:
         _plot_error_curves(comparison, axes[2])
     _fit_texts(fig)
@@ -144,6 +157,7 @@ def _plot_error_curves(comparison, ax):
 
     plain = FuncFormatter(lambda v, _: f"{v:g}")
     ax.yaxis.set_major_formatter(plain)
+
     def minor(v, _):  # label the minor ticks at 2, 3 and 5 of each decade
         return f"{v:g}" if v > 0 and round(v / 10 ** np.floor(np.log10(v))) in (2, 3, 5) else ""
 

@@ -132,7 +132,7 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=MAX_POSES, per_row=None, stre
     n_rows = max(1, int(np.ceil(len(shown) / per_row)))
     row_height = height * 1.4
 
-    rows = [shown[r * per_row:(r + 1) * per_row] for r in range(n_rows)]
+    rows = [shown[r * per_row : (r + 1) * per_row] for r in range(n_rows)]
     slots = [_pose_layout(track, row, gap=gap, stretch=stretch) for row in rows]
     # Where the drawn poses reach, left and right (cm in the drawing).
     reach_lo, reach_hi = [], []
@@ -168,8 +168,9 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=MAX_POSES, per_row=None, stre
             if parents is None:
                 ax.scatter(u[k] + du, v[k] - ground + y0, s=6, c=point_colors, gid="pose")
             else:
-                segs = [((u[k, a] + du, v[k, a] - ground + y0), (u[k, b] + du, v[k, b] - ground + y0))
-                        for a, b in bones]
+                segs = [
+                    ((u[k, a] + du, v[k, a] - ground + y0), (u[k, b] + du, v[k, b] - ground + y0)) for a, b in bones
+                ]
                 ax.add_collection(LineCollection(segs, colors=colors, linewidths=1.5, capstyle="round", gid="pose"))
             ax.text(slot, y0 - 0.05 * height, str(ex.start + int(k)), ha="center", va="top", fontsize=fontsize)
     # the longest round bar that fits a row: 1 m for a body, less for a few markers on a leg
@@ -185,22 +186,37 @@ def plot_poses(ex, *, ax=None, fig=None, max_poses=MAX_POSES, per_row=None, stre
     for spine in ("top", "right", "left", "bottom"):
         ax.spines[spine].set_visible(False)
     ax.set_xlabel(
-        f"{view}; poses spaced by the root path (x{stretch:g}) without overlapping; "
-        "numbers are file frame numbers"
+        f"{view}; poses spaced by the root path (x{stretch:g}) without overlapping; numbers are file frame numbers"
     )
     ax.set_ylabel(f"height (bar = {bar_text})")
-    shown_txt = f"{len(shown)} keys" if len(shown) == n_keys else (
-        f"first {len(shown)} of {n_keys} keys" if which == "first" else f"{len(shown)} of {n_keys} keys, evenly chosen")
+    shown_txt = (
+        f"{len(shown)} keys"
+        if len(shown) == n_keys
+        else (
+            f"first {len(shown)} of {n_keys} keys"
+            if which == "first"
+            else f"{len(shown)} of {n_keys} keys, evenly chosen"
+        )
+    )
     ax.set_title(f"Key poses: {_describe(ex)} ({shown_txt})")
     labels = {"left": "left limbs", "right": "right limbs", "centre": "spine / head"}
     if parents is None:
         labels = {"left": "left markers", "right": "right markers", "centre": "markers"}
     drawn = {seg_side[j] for j, _ in bones} if parents is not None else set(seg_side)
-    handles = [Line2D([], [], color=SIDE_COLORS[s], lw=2, label=labels[s]) for s in ("left", "right", "centre")
-               if s in drawn]
+    handles = [
+        Line2D([], [], color=SIDE_COLORS[s], lw=2, label=labels[s]) for s in ("left", "right", "centre") if s in drawn
+    ]
     if parents is not None or len(handles) > 1:  # one colour of markers needs no legend
         # above the axes, on the right: a pose with raised arms reaches the top of its row
-        _legend(ax, handles=handles, loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize="small", ncol=3,
-                framealpha=0.9, borderaxespad=0.2)
+        _legend(
+            ax,
+            handles=handles,
+            loc="lower right",
+            bbox_to_anchor=(1.0, 1.0),
+            fontsize="small",
+            ncol=3,
+            framealpha=0.9,
+            borderaxespad=0.2,
+        )
     _fit_texts(ax.figure)
     return ax

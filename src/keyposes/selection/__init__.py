@@ -125,8 +125,14 @@ def check_options(method: str, options: Mapping[str, Any]) -> None:
         entry.check_options(options)
 
 
-def inputs_for(clip: Clip, method: str, *, features: str = "channels",
-               embedding: NDArray[np.float64] | None = None, played: str = "slerp") -> Inputs:
+def inputs_for(
+    clip: Clip,
+    method: str,
+    *,
+    features: str = "channels",
+    embedding: NDArray[np.float64] | None = None,
+    played: str = "slerp",
+) -> Inputs:
     """The :class:`Inputs` ``method`` needs, from the arrays of ``clip``.
 
     Parameters

@@ -14,8 +14,7 @@ __all__ = ["_distance", "_walk"]
 def _distance(q, p, w, tw, a, b):
     d = 0.0
     for j in range(q.shape[1]):
-        dot = abs(q[a, j, 0] * q[b, j, 0] + q[a, j, 1] * q[b, j, 1]
-                  + q[a, j, 2] * q[b, j, 2] + q[a, j, 3] * q[b, j, 3])
+        dot = abs(q[a, j, 0] * q[b, j, 0] + q[a, j, 1] * q[b, j, 1] + q[a, j, 2] * q[b, j, 2] + q[a, j, 3] * q[b, j, 3])
         d += w[j] * 2.0 * np.arccos(min(dot, 1.0))
     if tw != 0.0:
         dx = p[a, 0] - p[b, 0]

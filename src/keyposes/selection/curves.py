@@ -43,7 +43,6 @@ DEFAULT_MIN_GAP = 0.15
 DEFAULT_FPS = 120.0
 
 
-
 def characteristic_curves(Y, *, smoothing: float | None = DEFAULT_SMOOTHING, fps: float = DEFAULT_FPS) -> np.ndarray:
     """Smoothed, centred characteristic curves of an embedding.
 
@@ -295,8 +294,9 @@ def _zero_crossings(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return np.empty(0, np.int64), np.empty(0)
     a, b = nonzero[change], nonzero[change + 1]
     # The crossing is the sample in [a, b] nearest to zero.
-    frames = np.array([a_ + int(np.argmin(np.abs(y[a_ : b_ + 1]))) for a_, b_ in zip(a, b, strict=True)],
-                      dtype=np.int64)
+    frames = np.array(
+        [a_ + int(np.argmin(np.abs(y[a_ : b_ + 1]))) for a_, b_ in zip(a, b, strict=True)], dtype=np.int64
+    )
     # Lobe k spans from crossing k - 1 to crossing k; its size is its largest |y|.
     bounds = np.concatenate([[0], frames, [y.size - 1]])
     lobes = np.array([np.abs(y[bounds[k] : bounds[k + 1] + 1]).max() for k in range(bounds.size - 1)])
@@ -333,8 +333,6 @@ def _add_by_prominence(chosen: np.ndarray, frames: np.ndarray, prominence: np.nd
     return np.union1d(chosen, extra).astype(np.int64)
 
 
-
-
 # --- the registry entry ------------------------------------------------------------------
 
 
@@ -344,13 +342,40 @@ def _select(x: Inputs, n_keys: int | None, /, **options) -> np.ndarray:
 
 #: The options of the curves method.
 OPTIONS = (
-    Option("kinds", "list", KINDS, "candidate kinds of the curves", choices=KINDS, what="candidate kind(s)",
-           flag="--kinds", metavar="KINDS"),
-    Option("min_gap", "float", DEFAULT_MIN_GAP, "candidates closer than this are fused, the more prominent kept",
-           unit="s", low=0, rule="zero or more seconds", strict=True, flag="--min-gap", metavar="SECONDS"),
-    Option("smoothing", "float", DEFAULT_SMOOTHING, "standard deviation of the Gaussian smoothing the curves "
-           "(None or 0: none)", unit="s", low=0, none=True, rule="zero or more seconds"),
+    Option(
+        "kinds",
+        "list",
+        KINDS,
+        "candidate kinds of the curves",
+        choices=KINDS,
+        what="candidate kind(s)",
+        flag="--kinds",
+        metavar="KINDS",
+    ),
+    Option(
+        "min_gap",
+        "float",
+        DEFAULT_MIN_GAP,
+        "candidates closer than this are fused, the more prominent kept",
+        unit="s",
+        low=0,
+        rule="zero or more seconds",
+        strict=True,
+        flag="--min-gap",
+        metavar="SECONDS",
+    ),
+    Option(
+        "smoothing",
+        "float",
+        DEFAULT_SMOOTHING,
+        "standard deviation of the Gaussian smoothing the curves (None or 0: none)",
+        unit="s",
+        low=0,
+        none=True,
+        rule="zero or more seconds",
+    ),
 )
 
-SELECTOR = Selector(_select, needs=("embedding",), options=OPTIONS, own_count=True,
-                    summary="the paper's characteristic curves")
+SELECTOR = Selector(
+    _select, needs=("embedding",), options=OPTIONS, own_count=True, summary="the paper's characteristic curves"
+)

@@ -82,8 +82,7 @@ def fewest_keys(
     lo, step, hi = None, 1, n_min  # lo: largest count known to fail below hi
     while not ok(hi):
         if hi == n_max:
-            raise SettingsError(f"even {n_max} keys exceed max_error={max_error} "
-                             f"(error {cache[n_max][1]:.6g})")
+            raise SettingsError(f"even {n_max} keys exceed max_error={max_error} (error {cache[n_max][1]:.6g})")
         lo, hi = hi, min(n_max, hi + step)
         step *= 2
     if lo is not None:

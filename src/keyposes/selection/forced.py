@@ -73,8 +73,10 @@ def forced_rows(forced: ArrayLike | None, n_frames: int, *, what: str = "forced 
 def check_count(n_keys: int, forced: NDArray[np.int64]) -> None:
     """Refuse a count below the number of forced keys (both ends included)."""
     if n_keys < len(forced):
-        raise SettingsError(f"{n_keys} keys cannot hold the {len(forced)} forced keys (the first and last frame "
-                            "included): ask for more keys, or force fewer")
+        raise SettingsError(
+            f"{n_keys} keys cannot hold the {len(forced)} forced keys (the first and last frame "
+            "included): ask for more keys, or force fewer"
+        )
 
 
 def fill_gaps(keys: ArrayLike, n_keys: int, *, min_spacing: int = 1) -> NDArray[np.int64]:
@@ -88,8 +90,9 @@ def fill_gaps(keys: ArrayLike, n_keys: int, *, min_spacing: int = 1) -> NDArray[
         g = int(np.argmax(gaps))
         if gaps[g] < max(2, 2 * min_spacing):
             spaced = f" at least {min_spacing} frames apart" if min_spacing > 1 else ""
-            raise SettingsError(f"{n_keys} keys{spaced} do not fit in the {out[-1] - out[0] + 1} frames with these "
-                                "forced keys")
+            raise SettingsError(
+                f"{n_keys} keys{spaced} do not fit in the {out[-1] - out[0] + 1} frames with these forced keys"
+            )
         out.insert(g + 1, out[g] + int(gaps[g]) // 2)
     return np.array(out, dtype=np.int64)
 
@@ -116,8 +119,9 @@ def space_keys(keys: ArrayLike, forced: NDArray[np.int64], min_spacing: int) -> 
     return np.array(kept, dtype=np.int64)
 
 
-def merge_forced(keys_of: KeysOfCount, n_keys: int, forced: NDArray[np.int64], *,
-                 min_spacing: int = 1) -> NDArray[np.int64]:
+def merge_forced(
+    keys_of: KeysOfCount, n_keys: int, forced: NDArray[np.int64], *, min_spacing: int = 1
+) -> NDArray[np.int64]:
     """Exactly ``n_keys`` keys holding every row of ``forced`` (see the module notes), no two
     closer than ``min_spacing`` frames (:func:`space_keys`, then gaps split as far apart).
 
@@ -151,8 +155,9 @@ def sections(forced: NDArray[np.int64]) -> list[tuple[int, int]]:
     return list(zip(f[:-1], f[1:], strict=True))
 
 
-def fewest_by_sections(fewest_in: Callable[[int, int], NDArray[np.int64]],
-                       forced: NDArray[np.int64]) -> NDArray[np.int64]:
+def fewest_by_sections(
+    fewest_in: Callable[[int, int], NDArray[np.int64]], forced: NDArray[np.int64]
+) -> NDArray[np.int64]:
     """The union of each section's fewest keys.
 
     ``fewest_in(a, b)`` gives the fewest keys of the frames ``a .. b`` as rows relative to
@@ -230,8 +235,9 @@ def _two_keys(last: int) -> KeysOfCount:
     return lambda k: np.array([0, last], dtype=np.int64)
 
 
-def optimum_by_sections(path_of: SectionPath, forced: NDArray[np.int64], n_keys: int, *,
-                        summed: bool) -> tuple[NDArray[np.int64], float]:
+def optimum_by_sections(
+    path_of: SectionPath, forced: NDArray[np.int64], n_keys: int, *, summed: bool
+) -> tuple[NDArray[np.int64], float]:
     """The optimal ``n_keys`` keys holding every forced row, and their value (see the module
     notes): each section's programme for every count it may take, then :func:`combine_counts`."""
     check_count(n_keys, forced)
@@ -284,11 +290,18 @@ class Rules:
 
 def sliced(x: Any, a: int, b: int) -> Any:
     """The inputs of the frames ``a .. b`` (an :class:`~keyposes.selection.Inputs`)."""
-    def cut(v):
-        return None if v is None else v[a:b + 1]
 
-    return dataclasses.replace(x, n_frames=b - a + 1, embedding=cut(x.embedding), features=cut(x.features),
-                               positions=cut(x.positions), quaternions=cut(x.quaternions))
+    def cut(v):
+        return None if v is None else v[a : b + 1]
+
+    return dataclasses.replace(
+        x,
+        n_frames=b - a + 1,
+        embedding=cut(x.embedding),
+        features=cut(x.features),
+        positions=cut(x.positions),
+        quaternions=cut(x.quaternions),
+    )
 
 
 def _most_keys(forced: NDArray[np.int64], min_spacing: int) -> int:
@@ -296,8 +309,15 @@ def _most_keys(forced: NDArray[np.int64], min_spacing: int) -> int:
     return 1 + sum((b - a) // min_spacing for a, b in sections(forced))
 
 
-def select_with(entry: Any, method: str, x: Any, budget: Any, error: Callable[[NDArray[np.int64]], float] | None,
-                rules: Rules, options: dict[str, Any]) -> NDArray[np.int64]:
+def select_with(
+    entry: Any,
+    method: str,
+    x: Any,
+    budget: Any,
+    error: Callable[[NDArray[np.int64]], float] | None,
+    rules: Rules,
+    options: dict[str, Any],
+) -> NDArray[np.int64]:
     """Keys of ``entry`` within ``budget`` that honour ``rules`` (see the module notes): exactly
     through the selector's ``path`` (counts) or ``fewest`` with ``fewest_within`` (error
     budgets) section by section, by merging otherwise."""
@@ -314,14 +334,22 @@ def select_with(entry: Any, method: str, x: Any, budget: Any, error: Callable[[N
         raise SettingsError("per-frame budgets (--foot-drift) go with an error budget in cm (--max-error)")
 
     def merged(count: int) -> NDArray[np.int64]:
-        return merge_forced(lambda k: np.asarray(entry.select(x, k, **options), dtype=np.int64), count, forced,
-                            min_spacing=m)
+        return merge_forced(
+            lambda k: np.asarray(entry.select(x, k, **options), dtype=np.int64), count, forced, min_spacing=m
+        )
 
     if budget.max_error is not None:
         if entry.fewest is not None and entry.fewest_within:
+
             def fewest_in(a: int, b: int) -> NDArray[np.int64]:
-                part = entry.fewest(sliced(x, a, b), budget.max_error, budget.measure,
-                                    frame_budgets=None if F is None else F[a:b + 1], min_spacing=m, **options)
+                part = entry.fewest(
+                    sliced(x, a, b),
+                    budget.max_error,
+                    budget.measure,
+                    frame_budgets=None if F is None else F[a : b + 1],
+                    min_spacing=m,
+                    **options,
+                )
                 if part is None:
                     raise _NotExact
                 return np.asarray(part, dtype=np.int64)
@@ -340,6 +368,7 @@ def select_with(entry: Any, method: str, x: Any, budget: Any, error: Callable[[N
         return space_keys(own, forced, m) if m > 1 else own
     check_count(n_keys, forced)
     if entry.path is not None and m == 1:
+
         def path_of(a: int, b: int, max_keys: int):
             errors, keys_of, _ = entry.path(sliced(x, a, b), max_keys, **options)
             return errors, keys_of

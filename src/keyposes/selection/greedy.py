@@ -20,7 +20,7 @@ __all__ = ["SELECTOR", "greedy_keys"]
 def _worst(X, i, j):
     """(squared error, frame) of the worst interior frame of segment (i, j); j - i >= 2."""
     a = (np.arange(i + 1, j) - i)[:, None] / (j - i)
-    err = X[i + 1:j] - (1.0 - a) * X[i] - a * X[j]
+    err = X[i + 1 : j] - (1.0 - a) * X[i] - a * X[j]
     e = np.einsum("ij,ij->i", err, err)
     t = int(np.argmax(e))  # first of equal maxima: deterministic
     return float(e[t]), i + 1 + t

@@ -40,7 +40,7 @@ def joint_weights(parents, *, falloff: float = 0.5) -> np.ndarray:
     depth = np.zeros(parents.shape[0])
     for j, p in enumerate(parents):
         depth[j] = 0 if p < 0 else depth[p] + 1
-    return falloff ** depth
+    return falloff**depth
 
 
 def _weights(weights, n_joints, parents, falloff):
@@ -59,15 +59,24 @@ def _weights(weights, n_joints, parents, falloff):
     return w
 
 
-def frame_distance(clip, a: int, b: int, *, weights=None, parents=None, falloff: float = 0.5,
-                   translation_weight: float = 0.0) -> float:
+def frame_distance(
+    clip, a: int, b: int, *, weights=None, parents=None, falloff: float = 0.5, translation_weight: float = 0.0
+) -> float:
     """``D(a, b)`` of two frames of ``clip`` (radians, plus ``translation_weight`` per cm)."""
     from keyposes.selection._quaternion_kernels import _distance
 
     q = _quaternions(clip)
     w = _weights(weights, q.shape[1], _parents(clip, parents), falloff)
-    return float(_distance(q, np.ascontiguousarray(clip.positions[:, 0, :], dtype=np.float64), w,
-                           float(translation_weight), int(a), int(b)))
+    return float(
+        _distance(
+            q,
+            np.ascontiguousarray(clip.positions[:, 0, :], dtype=np.float64),
+            w,
+            float(translation_weight),
+            int(a),
+            int(b),
+        )
+    )
 
 
 def _parents(clip, parents):
@@ -79,13 +88,16 @@ def _parents(clip, parents):
 
 def _quaternions(clip):
     if clip.quaternions is None:
-        raise ValueError("the quaternion selector needs joint rotations; this clip is marker "
-                         "data (quaternions is None): use another selector")
+        raise ValueError(
+            "the quaternion selector needs joint rotations; this clip is marker "
+            "data (quaternions is None): use another selector"
+        )
     return _unit(clip.quaternions)
 
 
-def threshold_keys(clip, delta: float, *, weights=None, parents=None, falloff: float = 0.5,
-                   translation_weight: float = 0.0) -> np.ndarray:
+def threshold_keys(
+    clip, delta: float, *, weights=None, parents=None, falloff: float = 0.5, translation_weight: float = 0.0
+) -> np.ndarray:
     """The keys of the forward walk with threshold ``delta`` (the original algorithm)."""
     from keyposes.selection._quaternion_kernels import _walk
 
@@ -95,8 +107,17 @@ def threshold_keys(clip, delta: float, *, weights=None, parents=None, falloff: f
     return _walk(q, p, w, float(translation_weight), float(delta))[0]
 
 
-def quaternion_keys(q, root, n_keys: int, *, parents=None, weights=None, falloff: float = 0.5,
-                    translation_weight: float = 0.0, n_iter: int = 64) -> np.ndarray:
+def quaternion_keys(
+    q,
+    root,
+    n_keys: int,
+    *,
+    parents=None,
+    weights=None,
+    falloff: float = 0.5,
+    translation_weight: float = 0.0,
+    n_iter: int = 64,
+) -> np.ndarray:
     """Exactly ``n_keys`` keys by the quaternion-distance walk.
 
     ``delta`` is bisected between 0 and an upper bound of every distance (where the walk
@@ -166,8 +187,9 @@ def quaternion_keys(q, root, n_keys: int, *, parents=None, weights=None, falloff
 
 def _select(x: Inputs, n_keys: int, /, *, parents=None, **options) -> np.ndarray:
     if x.quaternions is None or x.positions is None:
-        raise SettingsError("the quaternion selector needs joint rotations, and marker data has none: "
-                            "use another method")
+        raise SettingsError(
+            "the quaternion selector needs joint rotations, and marker data has none: use another method"
+        )
     if parents is None and x.skeleton is not None:
         parents = x.skeleton.parents
     return quaternion_keys(_unit(x.quaternions), x.positions[:, 0, :], n_keys, parents=parents, **options)
@@ -178,10 +200,17 @@ OPTIONS = (
     Option("weights", "any", None, "per-joint weights: 1 each (default), 'hierarchy', or one number per joint"),
     Option("parents", "any", None, "the parent array for 'hierarchy' (default: the skeleton's)"),
     Option("falloff", "float", 0.5, "weight ratio from a joint to its children, for 'hierarchy'"),
-    Option("translation_weight", "float", 0.0, "radians per cm of root displacement added to the distance",
-           unit="rad/cm", low=0),
+    Option(
+        "translation_weight",
+        "float",
+        0.0,
+        "radians per cm of root displacement added to the distance",
+        unit="rad/cm",
+        low=0,
+    ),
     Option("n_iter", "int", 64, "bisection steps of the threshold", low=0),
 )
 
-SELECTOR = Selector(_select, needs=("quaternions", "positions"), options=OPTIONS,
-                    summary="quaternion distance (Shen, Sun & Pan 2004)")
+SELECTOR = Selector(
+    _select, needs=("quaternions", "positions"), options=OPTIONS, summary="quaternion distance (Shen, Sun & Pan 2004)"
+)

@@ -73,8 +73,9 @@ def _suppress(S):
     return out
 
 
-def frame_saliency(positions, *, fps: float, base_scale: float | None = None, joints=None,
-                   min_speed: float = 5.0) -> np.ndarray:
+def frame_saliency(
+    positions, *, fps: float, base_scale: float | None = None, joints=None, min_speed: float = 5.0
+) -> np.ndarray:
     """Saliency of each frame, shape (n_frames,), the sum over joints and scales.
 
     Parameters
@@ -108,8 +109,16 @@ def frame_saliency(positions, *, fps: float, base_scale: float | None = None, jo
     return total
 
 
-def saliency_keys(P, n_keys: int, *, fps: float, base_scale: float | None = None, joints=None,
-                  min_gap: int | None = None, min_speed: float = 5.0) -> np.ndarray:
+def saliency_keys(
+    P,
+    n_keys: int,
+    *,
+    fps: float,
+    base_scale: float | None = None,
+    joints=None,
+    min_gap: int | None = None,
+    min_speed: float = 5.0,
+) -> np.ndarray:
     """Keys at the strongest saliency peaks.
 
     Peaks of the frame saliency closer than ``min_gap`` frames are fused (the stronger
@@ -137,8 +146,7 @@ def saliency_keys(P, n_keys: int, *, fps: float, base_scale: float | None = None
 
     n = P.shape[0]
     n_keys = check_n_keys(n_keys, n)
-    sal = frame_saliency(P, fps=fps, base_scale=base_scale, joints=joints,
-                         min_speed=min_speed)
+    sal = frame_saliency(P, fps=fps, base_scale=base_scale, joints=joints, min_speed=min_speed)
     e = fps / 30.0 if base_scale is None else float(base_scale)
     gap = max(1, round(2 * e)) if min_gap is None else int(min_gap)
     if gap < 1:
@@ -158,11 +166,26 @@ def _select(x: Inputs, n_keys: int, /, **options) -> np.ndarray:
 
 #: The options of the saliency method (checked where it runs: see :func:`frame_saliency`).
 OPTIONS = (
-    Option("base_scale", "float", None, "the smallest Gaussian scale, e (default: fps / 30)", unit="frames",
-           low=0, closed="neither", none=True),
+    Option(
+        "base_scale",
+        "float",
+        None,
+        "the smallest Gaussian scale, e (default: fps / 30)",
+        unit="frames",
+        low=0,
+        closed="neither",
+        none=True,
+    ),
     Option("joints", "any", None, "the joints whose trajectories count (default: all)"),
-    Option("min_gap", "int", None, "peaks closer than this are fused (default: round(2 e))", unit="frames", low=1,
-           none=True),
+    Option(
+        "min_gap",
+        "int",
+        None,
+        "peaks closer than this are fused (default: round(2 e))",
+        unit="frames",
+        low=1,
+        none=True,
+    ),
     Option("min_speed", "float", 5.0, "below this speed a frame's curvature is 0", unit="cm/s", low=0),
 )
 

@@ -26,10 +26,17 @@ def chain(seed, n=10):
     """Four joints, position channels on a child (Bandai/Brekel style), smooth random motion."""
     rng = np.random.default_rng(seed)
     pos = ("Xposition", "Yposition", "Zposition")
-    sk = Skeleton(("root", "spine", "arm", "hand"), np.array([-1, 0, 1, 2]),
-                  [[0, 0, 0], [0, 10, 0], [5, 0, 0], [0, 8, 0]],
-                  [pos + ("Zrotation", "Xrotation", "Yrotation"), pos + ("Zrotation", "Yrotation", "Xrotation"),
-                   ("Xrotation", "Yrotation", "Zrotation"), ()])
+    sk = Skeleton(
+        ("root", "spine", "arm", "hand"),
+        np.array([-1, 0, 1, 2]),
+        [[0, 0, 0], [0, 10, 0], [5, 0, 0], [0, 8, 0]],
+        [
+            pos + ("Zrotation", "Xrotation", "Yrotation"),
+            pos + ("Zrotation", "Yrotation", "Xrotation"),
+            ("Xrotation", "Yrotation", "Zrotation"),
+            (),
+        ],
+    )
     v = np.zeros((n, 15))
     v[:, 0:3] = np.cumsum(np.cumsum(rng.normal(0, 1, (n, 3)), axis=0), axis=0)
     v[:, 3:6] = np.cumsum(rng.normal(0, 20, (n, 3)), axis=0)
@@ -62,8 +69,9 @@ def test_fewest_cubic_keys_equal_brute_force_on_the_exported_playback(sample_bvh
     model = position_model(clip)
     kernel = np.array([cubic.cubic_keys_error(model, k) for k in sets])
     np.testing.assert_allclose(kernel, worst, rtol=1e-7, atol=2e-6)  # the kernel plays what the file plays
-    np.testing.assert_allclose(np.linalg.norm(cubic.cubic_positions(model, sets[5]) - clip.positions, axis=-1).max(),
-                               worst[5], atol=2e-6)
+    np.testing.assert_allclose(
+        np.linalg.norm(cubic.cubic_positions(model, sets[5]) - clip.positions, axis=-1).max(), worst[5], atol=2e-6
+    )
     for E in [*np.quantile(worst, [0.02, 0.2, 0.5, 0.9]), *np.sort(kernel)[[0, 7, 40]]]:
         res = cubic.fewest_cubic_keys(model, float(E))
         assert res.exact

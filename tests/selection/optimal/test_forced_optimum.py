@@ -27,7 +27,7 @@ def _brute(X, n_keys, forced, objective, norm="l2"):
 
 def _channel_path(X, objective, norm="l2"):
     def path_of(a, b, max_keys):
-        p = optimal_path(X[a:b + 1], max_keys=max_keys, objective=objective, norm=norm)
+        p = optimal_path(X[a : b + 1], max_keys=max_keys, objective=objective, norm=norm)
         return p.errors, p.keys
 
     return path_of
@@ -51,7 +51,7 @@ def test_fewest_within_a_bound_given_forced_keys_is_exact():
     X = np.cumsum(rng.normal(size=(12, 3)), axis=0)
     forced = fk.forced_rows([2, 9], 12)
     for E in (0.3, 1.0, 2.5, 6.0):
-        keys = fk.fewest_by_sections(lambda a, b, E=E: fewest_keys_max(X[a:b + 1], E, norm="linf"), forced)
+        keys = fk.fewest_by_sections(lambda a, b, E=E: fewest_keys_max(X[a : b + 1], E, norm="linf"), forced)
         assert set(forced) <= set(keys.tolist())
         assert objective_value(X, keys, objective="max", norm="linf") <= E + 1e-12
         fewest = next(k for k in range(len(forced), 13) if _brute(X, k, forced, "max", "linf") <= E + 1e-12)

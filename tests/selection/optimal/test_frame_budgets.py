@@ -99,7 +99,7 @@ def test_the_door_keeps_the_position_optimum_exact_given_forced_keys(sample_bvh,
 
         def cost(k):
             e = _errors(clip, k)
-            return e.max() if objective == "position_max" else (e ** 2).sum()
+            return e.max() if objective == "position_max" else (e**2).sum()
 
         best = min(cost(k) for k in _sets(n, forced) if len(k) == n_keys)
         assert cost(keys) == pytest.approx(best, rel=1e-7, abs=1e-9), n_keys

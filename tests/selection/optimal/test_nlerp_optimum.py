@@ -58,10 +58,17 @@ def small_walk(sample_bvh, n=11, step=12):
 def chain(seed, n=9):
     rng = np.random.default_rng(seed)
     pos = ("Xposition", "Yposition", "Zposition")
-    sk = Skeleton(("root", "spine", "arm", "hand"), np.array([-1, 0, 1, 2]),
-                  [[0, 0, 0], [0, 10, 0], [5, 0, 0], [0, 8, 0]],
-                  [pos + ("Zrotation", "Xrotation", "Yrotation"), pos + ("Zrotation", "Yrotation", "Xrotation"),
-                   ("Xrotation", "Yrotation", "Zrotation"), ()])
+    sk = Skeleton(
+        ("root", "spine", "arm", "hand"),
+        np.array([-1, 0, 1, 2]),
+        [[0, 0, 0], [0, 10, 0], [5, 0, 0], [0, 8, 0]],
+        [
+            pos + ("Zrotation", "Xrotation", "Yrotation"),
+            pos + ("Zrotation", "Yrotation", "Xrotation"),
+            ("Xrotation", "Yrotation", "Zrotation"),
+            (),
+        ],
+    )
     v = np.zeros((n, 15))
     v[:, 0:3] = np.cumsum(rng.normal(0, 2, (n, 3)), axis=0)
     v[:, 3:6] = np.cumsum(rng.normal(0, 40, (n, 3)), axis=0)  # large turns: nlerp and slerp differ
@@ -79,7 +86,7 @@ def all_key_sets(n):
 def test_nlerp_kernel_equals_the_library_and_an_independent_rebuild(sample_bvh):
     m = read(sample_bvh)
     clip = make_clip(m)
-    keys = np.unique(np.r_[0:clip.n_frames:23, clip.n_frames - 1])
+    keys = np.unique(np.r_[0 : clip.n_frames : 23, clip.n_frames - 1])
     lib = np.linalg.norm(rebuilt_positions(clip, keys, mode="nlerp") - clip.positions, axis=-1)
     ind = errors(m.frames(1, m.n_frames), keys)
     np.testing.assert_allclose(lib, ind, atol=1e-8)

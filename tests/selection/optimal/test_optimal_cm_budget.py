@@ -29,8 +29,9 @@ def test_optimal_max_error_is_exact_in_cm_by_default(sample_bvh, capsys):
     # gives optimal keys (of the position objective) that meet it
     motion = kp.read(sample_bvh)
     clip = kp.make_clip(motion)
-    settings = kp.Settings(method="optimal", budget=kp.Budget(n_keys=rec["n_keys"] - 1),
-                           selector_options={"objective": "position_max"})
+    settings = kp.Settings(
+        method="optimal", budget=kp.Budget(n_keys=rec["n_keys"] - 1), selector_options={"objective": "position_max"}
+    )
     fewer = kp.extract(motion, settings, clip=clip)
     assert fewer.result.errors.position_max_cm > 2.0
     # the record's keys rebuild within the budget (library rebuild, clip rows)
@@ -41,8 +42,19 @@ def test_optimal_max_error_is_exact_in_cm_by_default(sample_bvh, capsys):
 
 
 def test_per_part_budgets_and_left_out_joints_are_recorded(sample_bvh, capsys):
-    rec = _record(capsys, "extract", sample_bvh, "--method", "optimal", "--max-error", "1",
-                  "--end-effectors", "3", "--exclude", "fingers")
+    rec = _record(
+        capsys,
+        "extract",
+        sample_bvh,
+        "--method",
+        "optimal",
+        "--max-error",
+        "1",
+        "--end-effectors",
+        "3",
+        "--exclude",
+        "fingers",
+    )
     jb = rec["params"]["joint_budgets"]
     assert "LThumb" in jb["joints_left_out"] and "LThumb" not in jb["joint_budgets_cm"]
     assert jb["joint_budgets_cm"]["LeftToeBase"] == 3.0 and jb["joint_budgets_cm"]["Spine"] == 1.0
@@ -58,11 +70,14 @@ def test_a_position_objective_for_a_count(sample_bvh, capsys):
     assert "relative_weights" in pos["params"]["joint_budgets"]
 
 
-@pytest.mark.parametrize("argv,match", [
-    (["--max-error", "1", "--exclude", "nose"], "unknown joint group 'nose'"),
-    (["--keys", "10", "--exclude", "fingers"], "per-part budgets go with"),
-    (["--keys", "10", "--objective", "median"], "invalid choice"),
-])
+@pytest.mark.parametrize(
+    "argv,match",
+    [
+        (["--max-error", "1", "--exclude", "nose"], "unknown joint group 'nose'"),
+        (["--keys", "10", "--exclude", "fingers"], "per-part budgets go with"),
+        (["--keys", "10", "--objective", "median"], "invalid choice"),
+    ],
+)
 def test_refusals_are_one_line_and_exit_2(sample_bvh, capsys, argv, match):
     assert main(["extract", str(sample_bvh), "--method", "optimal", *argv, "--quiet"]) == 2
     err = capsys.readouterr().err

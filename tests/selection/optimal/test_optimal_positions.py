@@ -88,8 +88,12 @@ def synthetic(seed, n=9):
         ("root", "spine", "arm", "hand"),
         np.array([-1, 0, 1, 2]),
         [[0, 0, 0], [0, 10, 0], [5, 0, 0], [0, 8, 0]],
-        [pos + ("Zrotation", "Xrotation", "Yrotation"), pos + ("Zrotation", "Yrotation", "Xrotation"),
-         ("Xrotation", "Yrotation", "Zrotation"), ()],
+        [
+            pos + ("Zrotation", "Xrotation", "Yrotation"),
+            pos + ("Zrotation", "Yrotation", "Xrotation"),
+            ("Xrotation", "Yrotation", "Zrotation"),
+            (),
+        ],
     )
     v = np.zeros((n, 15))
     v[:, 0:3] = np.cumsum(rng.normal(0, 2, (n, 3)), axis=0)

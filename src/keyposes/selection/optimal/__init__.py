@@ -59,9 +59,11 @@ def _settings_errors(fn, *args, **kwargs):
 
 def _channel_options(options: dict) -> dict:
     if any(k in options for k in _POSITION_OPTIONS):
-        raise SettingsError(f"{', '.join(k for k in _POSITION_OPTIONS if k in options)}: per-part budgets go with "
-                            "a position objective or a cm budget (objective position_max or position_sse, or "
-                            "--max-error with measure position_max_cm)")
+        raise SettingsError(
+            f"{', '.join(k for k in _POSITION_OPTIONS if k in options)}: per-part budgets go with "
+            "a position objective or a cm budget (objective position_max or position_sse, or "
+            "--max-error with measure position_max_cm)"
+        )
     return options
 
 
@@ -80,8 +82,13 @@ def _by_count(x: Inputs, max_keys: int, /, **options):
     from keyposes.selection.optimal.channels import optimal_path
 
     o = _channel_options(options)
-    path = optimal_path(x.features, max_keys=max_keys, objective=o.get("objective", "sse"), norm=o.get("norm", "l2"),
-                        max_segment=o.get("max_segment"))
+    path = optimal_path(
+        x.features,
+        max_keys=max_keys,
+        objective=o.get("objective", "sse"),
+        norm=o.get("norm", "l2"),
+        max_segment=o.get("max_segment"),
+    )
     return _warn_uncertified(path.keys, path.exact_counts, o.get("max_segment"))
 
 
@@ -98,8 +105,9 @@ def _path(x: Inputs, max_keys: int, /, **options):
 
     o = _channel_options(options)
     objective = o.get("objective", "sse")
-    path = optimal_path(x.features, max_keys=max_keys, objective=objective, norm=o.get("norm", "l2"),
-                        max_segment=o.get("max_segment"))
+    path = optimal_path(
+        x.features, max_keys=max_keys, objective=objective, norm=o.get("norm", "l2"), max_segment=o.get("max_segment")
+    )
     return path.errors, _warn_uncertified(path.keys, path.exact_counts, o.get("max_segment")), objective == "sse"
 
 
@@ -109,17 +117,21 @@ def _warn_uncertified(keys_of, exact_counts, max_segment):
     def keys(n_keys: int) -> np.ndarray:
         out = keys_of(n_keys)
         if not exact_counts[n_keys]:
-            warnings.warn(f"optimal with max_segment={max_segment}: the {n_keys} keys are the best with segments "
-                          f"of at most {max_segment} frames, not proved optimal over all key sets (a longer "
-                          "segment could do better; raise --max-segment or drop it for the exact optimum)",
-                          CapNotCertifiedWarning, stacklevel=2)
+            warnings.warn(
+                f"optimal with max_segment={max_segment}: the {n_keys} keys are the best with segments "
+                f"of at most {max_segment} frames, not proved optimal over all key sets (a longer "
+                "segment could do better; raise --max-segment or drop it for the exact optimum)",
+                CapNotCertifiedWarning,
+                stacklevel=2,
+            )
         return out
 
     return keys
 
 
-def _fewest(x: Inputs, max_error: float, measure: str, /, *, frame_budgets=None, min_spacing: int = 1,
-            **options) -> np.ndarray | None:
+def _fewest(
+    x: Inputs, max_error: float, measure: str, /, *, frame_budgets=None, min_spacing: int = 1, **options
+) -> np.ndarray | None:
     """The exact fewest keys, where one programme gives them: for the worst joint error in cm
     (``position_max_cm``, on skeletal clips) the position-space search of
     :mod:`.positions`, whatever the objective chosen for counts, with per-frame budgets and a
@@ -130,8 +142,9 @@ def _fewest(x: Inputs, max_error: float, measure: str, /, *, frame_budgets=None,
 
         opts = _position_options(options)
         opts.pop("objective", None)
-        return _settings_errors(positions.fewest, x, max_error, measure, frame_budgets=frame_budgets,
-                                min_spacing=min_spacing, **opts)
+        return _settings_errors(
+            positions.fewest, x, max_error, measure, frame_budgets=frame_budgets, min_spacing=min_spacing, **opts
+        )
     if measure != "max_abs" or options or frame_budgets is not None or min_spacing > 1:
         return None
     from keyposes.selection.optimal.channels import fewest_keys_max
@@ -158,27 +171,76 @@ def _names(text: str) -> tuple[str, ...]:
 #: The options of the optimum; ``groups``, ``joints`` and ``exclude`` go with a position
 #: objective or a cm budget only (:mod:`.joint_groups`).
 OPTIONS = (
-    Option("objective", "choice", "sse", "what a count minimises: the channels' squared error (sse) or worst error "
-           "(max), or the joints' worst (position_max) or squared (position_sse) error in cm on the clip played "
-           "back (slerped rotations)", choices=(*CHANNEL_OBJECTIVES, *POSITION_OBJECTIVES), flag="--objective"),
-    Option("norm", "choice", "l2", "the frame error of the channel objective max: Euclidean over the channels "
-           "(l2) or the largest one (linf)", choices=NORMS),
-    Option("max_segment", "int", None, "longest gap between keys the count programmes consider (faster on long "
-           "clips; the result says for which counts it is still exact)", unit="frames", low=1, none=True,
-           strict=True, rule="a positive whole number of frames", flag="--max-segment", metavar="FRAMES"),
-    Option("groups", "any", None, "per-group budgets in cm beside the budget, by group name (joint_groups.GROUPS "
-           "or end_effectors), e.g. {'end_effectors': 3}", unit="cm", flag="--end-effectors", metavar="CM",
-           cli_kind="float", from_cli=_end_effectors,
-           flag_help="with a cm budget or a position objective: another budget in cm for the hands, fingers, feet "
-                     "and head (e.g. --max-error 1 --end-effectors 3)"),
+    Option(
+        "objective",
+        "choice",
+        "sse",
+        "what a count minimises: the channels' squared error (sse) or worst error "
+        "(max), or the joints' worst (position_max) or squared (position_sse) error in cm on the clip played "
+        "back (slerped rotations)",
+        choices=(*CHANNEL_OBJECTIVES, *POSITION_OBJECTIVES),
+        flag="--objective",
+    ),
+    Option(
+        "norm",
+        "choice",
+        "l2",
+        "the frame error of the channel objective max: Euclidean over the channels (l2) or the largest one (linf)",
+        choices=NORMS,
+    ),
+    Option(
+        "max_segment",
+        "int",
+        None,
+        "longest gap between keys the count programmes consider (faster on long "
+        "clips; the result says for which counts it is still exact)",
+        unit="frames",
+        low=1,
+        none=True,
+        strict=True,
+        rule="a positive whole number of frames",
+        flag="--max-segment",
+        metavar="FRAMES",
+    ),
+    Option(
+        "groups",
+        "any",
+        None,
+        "per-group budgets in cm beside the budget, by group name (joint_groups.GROUPS "
+        "or end_effectors), e.g. {'end_effectors': 3}",
+        unit="cm",
+        flag="--end-effectors",
+        metavar="CM",
+        cli_kind="float",
+        from_cli=_end_effectors,
+        flag_help="with a cm budget or a position objective: another budget in cm for the hands, fingers, feet "
+        "and head (e.g. --max-error 1 --end-effectors 3)",
+    ),
     Option("joints", "any", None, "per-joint budgets in cm, by joint name", unit="cm"),
-    Option("exclude", "any", (), "joint groups (spine_head, arms, hands, fingers, legs, feet, end_effectors) or "
-           "joint names left out", flag="--exclude", metavar="NAMES", cli_kind="str", from_cli=_names,
-           flag_help="with a cm budget or a position objective: joint groups (spine_head, arms, hands, fingers, "
-                     "legs, feet, end_effectors) or joint names left out, comma-separated (e.g. fingers: CMU's "
-                     "finger and thumb joints)"),
+    Option(
+        "exclude",
+        "any",
+        (),
+        "joint groups (spine_head, arms, hands, fingers, legs, feet, end_effectors) or joint names left out",
+        flag="--exclude",
+        metavar="NAMES",
+        cli_kind="str",
+        from_cli=_names,
+        flag_help="with a cm budget or a position objective: joint groups (spine_head, arms, hands, fingers, "
+        "legs, feet, end_effectors) or joint names left out, comma-separated (e.g. fingers: CMU's "
+        "finger and thumb joints)",
+    ),
 )
 
-SELECTOR = Selector(_select, needs=("features",), uses=("positions", "quaternions"), options=OPTIONS,
-                    check_options=_check, by_count=_by_count, fewest=_fewest, fewest_within=True, path=_path,
-                    summary="the exact optimum; docs/selectors.md")
+SELECTOR = Selector(
+    _select,
+    needs=("features",),
+    uses=("positions", "quaternions"),
+    options=OPTIONS,
+    check_options=_check,
+    by_count=_by_count,
+    fewest=_fewest,
+    fewest_within=True,
+    path=_path,
+    summary="the exact optimum; docs/selectors.md",
+)

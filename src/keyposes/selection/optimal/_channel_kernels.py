@@ -122,10 +122,11 @@ def _sse_table(sums, L, block=512):
     for j0 in range(0, n, block):
         j1 = min(n, j0 + block)
         XJ = Xc[j0:j1]
-        M1T = R[j0 + 1:j1 + 1] @ Xc[:j1].T
+        M1T = R[j0 + 1 : j1 + 1] @ Xc[:j1].T
         TX = XJ @ np.concatenate([T[:j1], Xc[:j1]]).T
-        _combine_rows(table, j0, (M1T, np.ascontiguousarray(TX[:, :j1]), np.ascontiguousarray(TX[:, j1:])),
-                      (u, v, w, z, sq), S, L)
+        _combine_rows(
+            table, j0, (M1T, np.ascontiguousarray(TX[:, :j1]), np.ascontiguousarray(TX[:, j1:])), (u, v, w, z, sq), S, L
+        )
     return table
 
 

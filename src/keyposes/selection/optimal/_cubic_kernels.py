@@ -150,9 +150,16 @@ def workspace(n_joints: int):
     """Scratch space of :func:`segment`: inverse normal matrix, tangent deviations, key signs,
     which joints are fitted for the current segment, world rotations and positions, counters
     [segments, joint evaluations, joint fits]."""
-    return (np.zeros(3), np.zeros((n_joints, 2, 4)), np.zeros((n_joints, 2, 3)), np.ones(n_joints),
-            np.full(n_joints, -1, dtype=np.int64), np.zeros((n_joints, 3, 3)), np.zeros((n_joints, 3)),
-            np.zeros(3, dtype=np.int64))
+    return (
+        np.zeros(3),
+        np.zeros((n_joints, 2, 4)),
+        np.zeros((n_joints, 2, 3)),
+        np.ones(n_joints),
+        np.full(n_joints, -1, dtype=np.int64),
+        np.zeros((n_joints, 3, 3)),
+        np.zeros((n_joints, 3)),
+        np.zeros(3, dtype=np.int64),
+    )
 
 
 @njit(fastmath=False)

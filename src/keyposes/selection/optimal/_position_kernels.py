@@ -205,9 +205,16 @@ def _workspace(n_joints: int):
     far key, small-angle flag), the segment stamp that says which are current, world rotations
     and positions, and counters ``tag``: [segments started, joint evaluations, slerp set-ups]
     (the figures quoted in ``docs/selectors.md``)."""
-    return (np.zeros(n_joints), np.zeros(n_joints), np.zeros(n_joints), np.zeros(n_joints, dtype=np.bool_),
-            np.full(n_joints, -1, dtype=np.int64), np.zeros((n_joints, 3, 3)), np.zeros((n_joints, 3)),
-            np.zeros(3, dtype=np.int64))
+    return (
+        np.zeros(n_joints),
+        np.zeros(n_joints),
+        np.zeros(n_joints),
+        np.zeros(n_joints, dtype=np.bool_),
+        np.full(n_joints, -1, dtype=np.int64),
+        np.zeros((n_joints, 3, 3)),
+        np.zeros((n_joints, 3)),
+        np.zeros(3, dtype=np.int64),
+    )
 
 
 @njit
@@ -283,8 +290,12 @@ def _scan_add(bd, st, anchor, s, t, u, thr):
     mind, dmax2, g = st[0], st[1], st[2]
     n_j = quats.shape[1]
     for k in range(n_j):
-        d = abs(quats[s, k, 0] * quats[anchor, k, 0] + quats[s, k, 1] * quats[anchor, k, 1]
-                + quats[s, k, 2] * quats[anchor, k, 2] + quats[s, k, 3] * quats[anchor, k, 3])
+        d = abs(
+            quats[s, k, 0] * quats[anchor, k, 0]
+            + quats[s, k, 1] * quats[anchor, k, 1]
+            + quats[s, k, 2] * quats[anchor, k, 2]
+            + quats[s, k, 3] * quats[anchor, k, 3]
+        )
         if d < mind[k]:
             mind[k] = d
         e0 = trans[s, k, 0] - trans[anchor, k, 0]

@@ -196,9 +196,7 @@ def optimal_path(
     else:
         errors, back = _max_layers(X, max_keys, max_seg, norm == "linf")
     if not np.isfinite(errors[max_keys]):
-        raise ValueError(
-            f"max_segment={max_segment} frames is too short to cover {n} frames with {max_keys} keys"
-        )
+        raise ValueError(f"max_segment={max_segment} frames is too short to cover {n} frames with {max_keys} keys")
     certified = np.zeros(max_keys + 1, dtype=bool)
     if exact:
         certified[2:] = np.isfinite(errors[2:])

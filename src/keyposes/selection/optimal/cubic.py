@@ -94,12 +94,12 @@ def cubic_positions(clip: Clip | PositionModel, keys) -> np.ndarray:
 def cubic_keys_error(clip: Clip | PositionModel, keys, *, weights=None) -> float:
     """The worst weighted joint error (cm) of the cubic rebuild from ``keys`` (clip rows)."""
     model = _model(clip, weights)
-    return float(kern.keys_cost(_arrays(model), np.asarray(keys, dtype=np.int64),
-                                kern.workspace(model.n_joints)))
+    return float(kern.keys_cost(_arrays(model), np.asarray(keys, dtype=np.int64), kern.workspace(model.n_joints)))
 
 
-def fewest_cubic_keys(clip: Clip | PositionModel, max_error: float, *, weights=None,
-                      max_segment: int | None = None) -> FewestCubicKeys:
+def fewest_cubic_keys(
+    clip: Clip | PositionModel, max_error: float, *, weights=None, max_segment: int | None = None
+) -> FewestCubicKeys:
     """The fewest keys whose cubic rebuild keeps every counted joint within ``max_error`` cm.
 
     Parameters

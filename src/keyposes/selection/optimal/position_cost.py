@@ -183,8 +183,18 @@ class PositionModel:
 
     def kernel_args(self):
         """The model tuple ``m`` of the kernels (:mod:`~keyposes.selection.optimal._position_kernels`)."""
-        return (self.quats, self.trans, self.positions, self.parents, self.weights, self.need,
-                self.chains, self.n_chain, self.frame_weights, self.blend)
+        return (
+            self.quats,
+            self.trans,
+            self.positions,
+            self.parents,
+            self.weights,
+            self.need,
+            self.chains,
+            self.n_chain,
+            self.frame_weights,
+            self.blend,
+        )
 
     def bound_args(self, objective: str = "max"):
         """The arrays of the length bounds; ``fac[k]`` turns a threshold into ``beta_k``."""
@@ -202,8 +212,20 @@ class PositionModel:
             theta = 4.0 * np.tan(np.minimum(theta, np.pi) / 4.0) * _LOOSE
         C = np.empty(self.n_joints)
         _chain_caps(self.parents, self.reach, theta, self.dtrans_cap, C)
-        return (self.quats, self.trans, self.rel, self.parents, self.reach, theta, self.dtrans_cap,
-                self.path_angle, self.path_trans, C * _LOOSE, fac, self.blend)
+        return (
+            self.quats,
+            self.trans,
+            self.rel,
+            self.parents,
+            self.reach,
+            theta,
+            self.dtrans_cap,
+            self.path_angle,
+            self.path_trans,
+            C * _LOOSE,
+            fac,
+            self.blend,
+        )
 
 
 def _angle_from(q, ref):
@@ -214,13 +236,16 @@ def _angle_from(q, ref):
 
 def _blend(rebuild: str) -> int:
     if rebuild not in REBUILDS:
-        raise ValueError(f"the cm optimum plays joint rotations by {' or '.join(REBUILDS)}, not {rebuild!r} "
-                         "(an Euler-channel rebuild is budgeted by the count search)")
+        raise ValueError(
+            f"the cm optimum plays joint rotations by {' or '.join(REBUILDS)}, not {rebuild!r} "
+            "(an Euler-channel rebuild is budgeted by the count search)"
+        )
     return REBUILDS.index(rebuild)
 
 
-def position_model(clip: Clip, weights=None, *, frame_budgets=None, max_error: float | None = None,
-                   rebuild: str = "slerp") -> PositionModel:
+def position_model(
+    clip: Clip, weights=None, *, frame_budgets=None, max_error: float | None = None, rebuild: str = "slerp"
+) -> PositionModel:
     """The arrays the position-space kernels work on, from a clip.
 
     Parameters
@@ -248,8 +273,16 @@ def position_model(clip: Clip, weights=None, *, frame_budgets=None, max_error: f
     # than recovering the translations from the positions, and the same to rounding)
     carrier = Motion(values=np.asarray(clip.channels, dtype=np.float64), frame_time=1.0, skeleton=skeleton)
     trans = local_translations(carrier) * float(getattr(clip, "cm_per_unit", 1.0))
-    return position_model_from_arrays(skeleton, clip.positions, clip.quaternions, weights, translations=trans,
-                                      frame_budgets=frame_budgets, max_error=max_error, rebuild=rebuild)
+    return position_model_from_arrays(
+        skeleton,
+        clip.positions,
+        clip.quaternions,
+        weights,
+        translations=trans,
+        frame_budgets=frame_budgets,
+        max_error=max_error,
+        rebuild=rebuild,
+    )
 
 
 def local_translations_cm(skeleton: Skeleton, positions, quaternions) -> np.ndarray:
@@ -274,9 +307,17 @@ def local_translations_cm(skeleton: Skeleton, positions, quaternions) -> np.ndar
     return T
 
 
-def position_model_from_arrays(skeleton: Skeleton, positions, quaternions, weights=None, *,
-                               translations=None, frame_budgets=None,
-                               max_error: float | None = None, rebuild: str = "slerp") -> PositionModel:
+def position_model_from_arrays(
+    skeleton: Skeleton,
+    positions,
+    quaternions,
+    weights=None,
+    *,
+    translations=None,
+    frame_budgets=None,
+    max_error: float | None = None,
+    rebuild: str = "slerp",
+) -> PositionModel:
     """The same model from the arrays a selector receives (``Inputs.skeleton``, ``.positions``,
     ``.quaternions``): world joint positions (cm) and sign-continuous local rotations; the local
     translations (cm) are recovered from them unless given.
@@ -342,8 +383,25 @@ def position_model_from_arrays(skeleton: Skeleton, positions, quaternions, weigh
     np.cumsum(step_angle, axis=0, out=path_angle[1:])
     path_trans = np.zeros(quats.shape[:2])
     np.cumsum(np.linalg.norm(np.diff(trans, axis=0), axis=-1), axis=0, out=path_trans[1:])
-    return PositionModel(quats, trans, positions, rel, parents, w, need, chains, n_chain,
-                         theta_cap, dtrans_cap, reach, path_angle, path_trans, tuple(skeleton.names), fw, blend)
+    return PositionModel(
+        quats,
+        trans,
+        positions,
+        rel,
+        parents,
+        w,
+        need,
+        chains,
+        n_chain,
+        theta_cap,
+        dtrans_cap,
+        reach,
+        path_angle,
+        path_trans,
+        tuple(skeleton.names),
+        fw,
+        blend,
+    )
 
 
 # ---------------------------------------------------------------------------------------

@@ -119,8 +119,15 @@ class FewestKeys:
         return int(self.keys.shape[0])
 
 
-def fewest_keys(clip: Clip | PositionModel, max_error: float, *, weights=None,
-                max_segment: int | None = None, frame_budgets=None, min_spacing: int = 1) -> FewestKeys:
+def fewest_keys(
+    clip: Clip | PositionModel,
+    max_error: float,
+    *,
+    weights=None,
+    max_segment: int | None = None,
+    frame_budgets=None,
+    min_spacing: int = 1,
+) -> FewestKeys:
     """The fewest keys with every counted joint within budget on every frame, exactly.
 
     Parameters
@@ -151,8 +158,13 @@ def fewest_keys(clip: Clip | PositionModel, max_error: float, *, weights=None,
     FewestKeys
     """
     budget = _check_budget(max_error)
-    model = clip if isinstance(clip, PositionModel) else position_model(
-        clip, weights, frame_budgets=frame_budgets, max_error=budget if frame_budgets is not None else None)
+    model = (
+        clip
+        if isinstance(clip, PositionModel)
+        else position_model(
+            clip, weights, frame_budgets=frame_budgets, max_error=budget if frame_budgets is not None else None
+        )
+    )
     n = model.n_frames
     if n < 2:
         raise ValueError(f"a clip needs at least 2 frames to have key frames, this one has {n}")
@@ -161,11 +173,21 @@ def fewest_keys(clip: Clip | PositionModel, max_error: float, *, weights=None,
     if gap < 1:
         raise ValueError(f"min_spacing must be a whole number of frames >= 1, got {min_spacing!r}")
     root = np.ascontiguousarray(model.positions[:, 0, :])
-    parent, costed, uncut = _bfs(model.kernel_args(), root, model.bound_args("max"), _scan_state(model.n_joints),
-                                 _workspace(model.n_joints), budget, _RATIO, max_seg, gap)
+    parent, costed, uncut = _bfs(
+        model.kernel_args(),
+        root,
+        model.bound_args("max"),
+        _scan_state(model.n_joints),
+        _workspace(model.n_joints),
+        budget,
+        _RATIO,
+        max_seg,
+        gap,
+    )
     if parent[n - 1] < 0:
-        raise ValueError(f"no key set with keys at least {gap} frames apart keeps every joint within the "
-                         f"{budget:g} cm budget")
+        raise ValueError(
+            f"no key set with keys at least {gap} frames apart keeps every joint within the {budget:g} cm budget"
+        )
     keys = [n - 1]
     while keys[-1] != 0:
         keys.append(int(parent[keys[-1]]))
@@ -226,8 +248,10 @@ class PositionPath:
         if n_keys > self.max_keys:
             raise ValueError(f"n_keys={n_keys} exceeds max_keys={self.max_keys} of this path")
         if not np.isfinite(self.errors[n_keys]):
-            raise ValueError(f"{n_keys} keys cannot cover {self.n_frames} frames with segments of at most "
-                             f"{self.max_segment} frames: raise max_segment")
+            raise ValueError(
+                f"{n_keys} keys cannot cover {self.n_frames} frames with segments of at most "
+                f"{self.max_segment} frames: raise max_segment"
+            )
         return backtrack(self._back, self.n_frames, n_keys)
 
 
@@ -263,8 +287,9 @@ def _certify(model: PositionModel, errors: np.ndarray, sse: bool, max_seg: int) 
     return exact
 
 
-def position_path(clip: Clip | PositionModel, *, max_keys: int, objective: str = "max", weights=None,
-                  max_segment: int | None = None) -> PositionPath:
+def position_path(
+    clip: Clip | PositionModel, *, max_keys: int, objective: str = "max", weights=None, max_segment: int | None = None
+) -> PositionPath:
     """The position-space optimum for every count from 2 to ``max_keys``, in one pass.
 
     Parameters
@@ -292,8 +317,18 @@ def position_path(clip: Clip | PositionModel, *, max_keys: int, objective: str =
     max_keys = check_n_keys(max_keys, n, name="max_keys")
     max_seg = segment_cap(max_segment, n)
     root = np.ascontiguousarray(model.positions[:, 0, :])
-    errors, back, costed = _layers(model.kernel_args(), root, model.bound_args(objective), _scan_state(model.n_joints),
-                                   _workspace(model.n_joints), max_keys, sse, max_seg, max_seg >= n - 1, _RATIO)
+    errors, back, costed = _layers(
+        model.kernel_args(),
+        root,
+        model.bound_args(objective),
+        _scan_state(model.n_joints),
+        _workspace(model.n_joints),
+        max_keys,
+        sse,
+        max_seg,
+        max_seg >= n - 1,
+        _RATIO,
+    )
     exact = _certify(model, errors, sse, max_seg)
     return PositionPath(objective, errors, exact, max_seg, model.counted, n, int(costed), back)
 
@@ -309,17 +344,25 @@ def _model(x, max_error: float, groups, joints, exclude, frame_budgets=None, reb
     weights = None
     if groups or joints or exclude:
         weights = budget_weights(x.skeleton, max_error, groups=groups, joints=joints, exclude=exclude).weights
-    return position_model_from_arrays(x.skeleton, x.positions, x.quaternions, weights, frame_budgets=frame_budgets,
-                                      max_error=max_error if frame_budgets is not None else None,
-                                      rebuild=rebuild)
+    return position_model_from_arrays(
+        x.skeleton,
+        x.positions,
+        x.quaternions,
+        weights,
+        frame_budgets=frame_budgets,
+        max_error=max_error if frame_budgets is not None else None,
+        rebuild=rebuild,
+    )
 
 
 def _linear_rebuild(x) -> str:
     """The rebuild the position objectives play for ``x`` (``Inputs.played``): slerp or nlerp."""
     played = getattr(x, "played", "slerp")
     if played == "cubic":
-        raise ValueError("the position objectives choose linear keys (slerp or nlerp); for cubic keys give a cm "
-                         "budget (--max-error), which is met with the fewest cubic keys")
+        raise ValueError(
+            "the position objectives choose linear keys (slerp or nlerp); for cubic keys give a cm "
+            "budget (--max-error), which is met with the fewest cubic keys"
+        )
     return played
 
 
@@ -332,23 +375,42 @@ def check_options(options) -> None:
         raise ValueError(f"max_segment must be a positive whole number of frames, got {m!r}")
 
 
-def by_count(x, max_keys: int, /, *, objective: str = "max", max_segment: int | None = None, groups=None,
-             joints=None, exclude=()):
+def by_count(
+    x, max_keys: int, /, *, objective: str = "max", max_segment: int | None = None, groups=None, joints=None, exclude=()
+):
     """Every count in one pass: ``n_keys -> keys`` for ``2 <= n_keys <= max_keys``. Weights
     from ``groups``/``joints``/``exclude`` are relative to a 1 cm default budget."""
-    return by_count_path(x, max_keys, objective=objective, max_segment=max_segment, groups=groups, joints=joints,
-                         exclude=exclude).keys
+    return by_count_path(
+        x, max_keys, objective=objective, max_segment=max_segment, groups=groups, joints=joints, exclude=exclude
+    ).keys
 
 
-def by_count_path(x, max_keys: int, /, *, objective: str = "max", max_segment: int | None = None, groups=None,
-                  joints=None, exclude=()) -> PositionPath:
+def by_count_path(
+    x, max_keys: int, /, *, objective: str = "max", max_segment: int | None = None, groups=None, joints=None, exclude=()
+) -> PositionPath:
     """As :func:`by_count`, the whole :class:`PositionPath` (with ``exact_counts``)."""
-    return position_path(_model(x, 1.0, groups, joints, exclude, rebuild=_linear_rebuild(x)), max_keys=max_keys,
-                         objective=objective, max_segment=max_segment)
+    return position_path(
+        _model(x, 1.0, groups, joints, exclude, rebuild=_linear_rebuild(x)),
+        max_keys=max_keys,
+        objective=objective,
+        max_segment=max_segment,
+    )
 
 
-def fewest(x, max_error: float, measure: str, /, *, objective: str = "max", max_segment: int | None = None,
-           groups=None, joints=None, exclude=(), frame_budgets=None, min_spacing: int = 1):
+def fewest(
+    x,
+    max_error: float,
+    measure: str,
+    /,
+    *,
+    objective: str = "max",
+    max_segment: int | None = None,
+    groups=None,
+    joints=None,
+    exclude=(),
+    frame_budgets=None,
+    min_spacing: int = 1,
+):
     """The exact fewest keys for ``measure == "position_max_cm"``, else ``None`` (the caller then
     searches counts). ``groups``/``joints``/``exclude`` set per-part budgets beside ``max_error``
     (see :func:`keyposes.selection.optimal.joint_groups.budget_weights`); ``frame_budgets`` and
@@ -359,16 +421,26 @@ def fewest(x, max_error: float, measure: str, /, *, objective: str = "max", max_
     found: FewestKeys | FewestCubicKeys
     if played == "cubic":
         if frame_budgets is not None or min_spacing > 1:
-            raise ValueError("per-frame budgets (--foot-drift, contact budgets) and --min-spacing are not "
-                             "supported with cubic keys yet; drop them or use linear keys")
+            raise ValueError(
+                "per-frame budgets (--foot-drift, contact budgets) and --min-spacing are not "
+                "supported with cubic keys yet; drop them or use linear keys"
+            )
         from keyposes.selection.optimal.cubic import fewest_cubic_keys
 
         found = fewest_cubic_keys(_model(x, max_error, groups, joints, exclude), max_error, max_segment=max_segment)
     else:
-        found = fewest_keys(_model(x, max_error, groups, joints, exclude, frame_budgets, rebuild=played), max_error,
-                            max_segment=max_segment, min_spacing=min_spacing)
+        found = fewest_keys(
+            _model(x, max_error, groups, joints, exclude, frame_budgets, rebuild=played),
+            max_error,
+            max_segment=max_segment,
+            min_spacing=min_spacing,
+        )
     if not found.exact:
-        warnings.warn(f"optimal with max_segment={max_segment}: the {found.n_keys} keys meet the {max_error:g} cm "
-                      "budget, but fewer keys with a longer segment might too (an upper bound on the fewest; raise "
-                      "--max-segment or drop it for the exact fewest)", CapNotCertifiedWarning, stacklevel=2)
+        warnings.warn(
+            f"optimal with max_segment={max_segment}: the {found.n_keys} keys meet the {max_error:g} cm "
+            "budget, but fewer keys with a longer segment might too (an upper bound on the fewest; raise "
+            "--max-segment or drop it for the exact fewest)",
+            CapNotCertifiedWarning,
+            stacklevel=2,
+        )
     return found.keys

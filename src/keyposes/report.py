@@ -16,10 +16,8 @@ written is in one file to audit.
 
 from __future__ import annotations
 
-import base64
 import datetime as _dt
 import html
-import io
 import json
 import math
 from importlib import resources
@@ -32,19 +30,13 @@ from keyposes.comparison import Comparison
 from keyposes.errors import MissingExtraError
 from keyposes.io._atomic import atomic_write_text
 from keyposes.player import MAX_PLAYER_FRAMES, player_data
+from keyposes.report_figures import P99_DEFINITION, clip_figures, dataset_figures
 from keyposes.result import Extraction
 
 __all__ = ["render_report", "write_report", "ordinal", "DEFAULT_PRIMARY", "MAX_PLAYER_FRAMES", "P99_DEFINITION"]
 
 DEFAULT_PRIMARY = ("curves:tsne", "curves")
 """Which result of a comparison the summary, figures and player show, in order of preference."""
-
-P99_DEFINITION = (
-    "pos. p99: the 99th percentile of the distance between original and rebuilt positions over "
-    "every joint (marker) in every frame used"
-)
-"""The one definition of the position p99 (``Errors.position_p99_cm``), stated beside every
-table and figure that shows it."""
 
 
 def ordinal(n: int) -> str:
@@ -175,104 +167,6 @@ def _num(v, fmt="{:.3g}") -> str:
 
 
 # --------------------------------------------------------------------------- figures
-
-
-def _png_data_uri(fig, dpi=90) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
-
-
-def _rebuild_words(ex: Extraction) -> str:
-    """How the positions of ``ex`` were rebuilt, in words."""
-    from keyposes.reconstruction import describe_mode
-
-    return describe_mode(ex.result.settings.rebuild, skeleton=ex.clip.skeleton is not None) + " between keys"
-
-
-def _figures(clip: _Clip, *, max_poses: int):
-    """(title, caption, data URI) per figure of one clip."""
-    from keyposes import plot
-
-    out = []
-    ex = clip.ex
-    point = "marker" if ex.result.format == "c3d" else "joint"
-    if ex.Y is not None or ex.curves is not None:
-        ax = plot.plot_curves(ex)
-        out.append(
-            (
-                "Characteristic curves",
-                "The smoothed embedded coordinates over time (faint: unsmoothed); "
-                "red dots mark the key frames on each curve (the paper's Figures 2-10).",
-                _png_data_uri(ax.figure),
-            )
-        )
-        ax = plot.plot_manifold(ex)
-        out.append(
-            (
-                "Manifold",
-                "The 3-D embedded trajectory coloured by frame; red dots are the key frames (Figures 11-19).",
-                _png_data_uri(ax.figure),
-            )
-        )
-    if ex.clip.positions_known:
-        ax = plot.plot_poses(ex, max_poses=max_poses)
-        n_keys = len(ex.keys)
-        shown = (
-            f"all {n_keys} keys"
-            if n_keys <= max_poses
-            else f"{max_poses} of the {n_keys} keys, spread evenly over the whole clip (choose how many with "
-            "--max-poses)"
-        )
-        what = "Stick figures" if ex.parents is not None else "The markers"
-        out.append(
-            (
-                "Key poses",
-                f"{what} of {shown} in a fixed camera, spaced along the root path (Figures 20-23).",
-                _png_data_uri(ax.figure),
-            )
-        )
-    fig = plot.plot_errors(ex, clip.comparison)
-    out.append(
-        (
-            "Rebuild error",
-            "Per-frame error of the rebuilt clip: channels rebuilt by linear interpolation "
-            f"between keys (the paper's), {point} positions (cm, mean over the {point}s of each frame) by "
-            f"{_rebuild_words(ex)}; the title's p99 is the one of the tables ({P99_DEFINITION})"
-            + (
-                "; bottom: the paper's MAE against the number of keys for every method, the optimum dashed."
-                if clip.comparison
-                else "."
-            ),
-            _png_data_uri(fig),
-        )
-    )
-    return out
-
-
-def _dataset_figures(clips):
-    from keyposes import plot
-
-    items = [c.comparison if c.comparison is not None else c.ex for c in clips]
-    out = []
-    ax = plot.plot_compression(items)
-    out.append(
-        (
-            "Compression ratio",
-            "Key frames as a share of the frames used, by clip and method (Figure 24).",
-            _png_data_uri(ax.figure),
-        )
-    )
-    if any(c.comparison is not None for c in clips):
-        fig = plot.plot_mae(items)
-        out.append(
-            (
-                "Mean absolute error by method",
-                "The paper's MAE of the rebuilt clip for each method, one panel per clip (Figure 25).",
-                _png_data_uri(fig),
-            )
-        )
-    return out
 
 
 def _figure_html(title, caption, uri):
@@ -437,7 +331,7 @@ def _clip_section(i, clip, sid, *, figures, max_player_frames, max_poses):
         )
         if figures:
             parts.append("<h3>Figures</h3>")
-            parts.extend(_figure_html(*f) for f in _figures(clip, max_poses=max_poses))
+            parts.extend(_figure_html(*f) for f in clip_figures(clip, max_poses=max_poses))
         parts.append("</section>")
         return "\n".join(parts)
     data = player_data(ex, max_frames=max_player_frames)
@@ -460,7 +354,7 @@ def _clip_section(i, clip, sid, *, figures, max_player_frames, max_poses):
     parts.append(f'<script type="application/json" id="{json_id}">{script_json(data)}</script>')
     if figures:
         parts.append("<h3>Figures</h3>")
-        parts.extend(_figure_html(*f) for f in _figures(clip, max_poses=max_poses))
+        parts.extend(_figure_html(*f) for f in clip_figures(clip, max_poses=max_poses))
     parts.append("</section>")
     return "\n".join(parts)
 
@@ -555,7 +449,7 @@ def render_report(
     ]
     if figures:
         body.append('<section id="dataset-figures"><h2>All clips</h2>')
-        body.extend(_figure_html(*f) for f in _dataset_figures(clips))
+        body.extend(_figure_html(*f) for f in dataset_figures(clips))
         body.append("</section>")
     for i, (clip, sid) in enumerate(zip(clips, ids, strict=False)):
         body.append(

@@ -18,24 +18,24 @@ The conversion (see ``docs/kinematics.md``):
 * Lengths stay in ASF units; ``cm_per_unit`` is ``2.54 / length`` (Acclaim lengths are inches
   times the ``:units length`` factor: CMU's 0.45 gives 5.644 cm per unit).
 
-One module (about 560 lines): the two files are read together (an AMC line is checked against
+One module (its text layer in `_asf_text`): the two files are read together (an AMC line is checked against
 the ASF bones it names, with the line number of either file in every error), and the strict
 number and structure checks are most of it.
 """
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from keyposes.errors import FormatError, SettingsError
+from keyposes.io._asf_text import acclaim_quat, axis_order, floats_at, text_lines
 from keyposes.io._limits import MAX_LENGTH_CM, first_too_long, frame_time_problem
-from keyposes.io._text import MAX_DEPTH, MAX_JOINTS, line_of_offset, parse_float, parse_int, quote, read_regular_file
+from keyposes.io._text import MAX_DEPTH, MAX_JOINTS, parse_int, quote
 from keyposes.motion import Motion, Skeleton
-from keyposes.rotations import euler_to_quat, quat_conj, quat_mul, quat_to_euler
+from keyposes.rotations import quat_conj, quat_mul, quat_to_euler
 
 __all__ = ["read_asfamc", "read_asf", "AsfSkeleton", "BVH_ROTATION_ORDER"]
 
@@ -96,90 +96,6 @@ class AsfSkeleton:
     lines: dict = field(default_factory=dict)
 
 
-# Bytes no text file holds: C0 controls other than tab, line feed, vertical tab, form
-# feed and carriage return (0x1a, the old DOS end-of-file mark, is tolerated), and DEL.
-_CONTROL = re.compile(rb"[\x00-\x08\x0e-\x19\x1b-\x1f\x7f]")
-_quote = quote
-
-
-def _lines(path, kind: str):
-    """(lines, last): (1-based line number, stripped text) of non-blank, non-comment lines,
-    and the number of the file's last line (named by errors about what the file lacks).
-
-    ``kind`` ("ASF skeleton" or "AMC motion") names the expected content in errors. Binary
-    content (a NUL or another control byte, or mostly non-ASCII bytes that are not UTF-8)
-    is refused up front; other text that is not UTF-8 is read as Latin-1.
-    """
-    raw = read_regular_file(path, f"an {kind} file")
-    expected = f"expected {kind} text"
-    nul = raw.find(b"\0")
-    if nul >= 0:
-        raise FormatError(
-            f"NUL byte at byte offset {nul}: this is a binary file, {expected}",
-            path=str(path),
-            line=line_of_offset(raw, nul),
-        )
-    control = _CONTROL.search(raw)
-    if control:
-        at = control.start()
-        raise FormatError(
-            f"control byte 0x{raw[at]:02x} at byte offset {at}: this is a binary file, {expected}",
-            path=str(path),
-            line=line_of_offset(raw, at),
-        )
-    try:
-        text = raw.decode("ascii") if raw.isascii() else raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        high = len(raw) - len(raw.translate(None, bytes(range(0x80, 0x100))))
-        if high > 0.2 * len(raw):
-            raise FormatError(
-                f"byte 0x{raw[exc.start]:02x} at byte offset {exc.start} is not UTF-8 text and "
-                f"{100 * high / len(raw):.0f} % of the bytes are not ASCII: this is a binary file, {expected}",
-                path=str(path),
-                line=line_of_offset(raw, exc.start),
-            ) from None
-        text = raw.decode("latin-1")  # an 8-bit text file (e.g. an accented comment)
-    # Lines end at LF, CRLF or a lone CR, numbered as an editor numbers them.
-    text = text.replace("\r\n", "\n").replace("\r", "\n")
-    out = []
-    split = text.split("\n")
-    for n, raw_line in enumerate(split, start=1):
-        s = raw_line.strip()
-        if s and not s.startswith("#"):
-            out.append((n, s))
-    last = len(split) - 1 if len(split) > 1 and split[-1] == "" else len(split)
-    return out, max(last, 1)
-
-
-def _floats(tokens, path, line, what, count=None):
-    """The tokens as finite ASCII decimal numbers, shape (len(tokens),)."""
-    if count is not None and len(tokens) != count:
-        raise FormatError(f"expected {count} numbers for {what}, found {len(tokens)}", path=path, line=line)
-    out = [parse_float(t) for t in tokens]
-    if None in out:
-        bad = tokens[out.index(None)]
-        raise FormatError(f"expected finite decimal numbers for {what}, found {_quote(bad)}", path=path, line=line)
-    return np.array(out, dtype=np.float64)
-
-
-def _axis_order(token, path, line):
-    t = token.upper()
-    if len(t) != 3 or sorted(t) != ["X", "Y", "Z"]:
-        raise FormatError(f"expected an axis order such as XYZ, found {_quote(token)}", path=path, line=line)
-    return t
-
-
-def _acclaim_quat(angles_xyz_deg, axis_order):
-    """Rotation of angles about X, Y, Z applied in ``axis_order`` (first letter first).
-
-    Applying X, then Y, then Z to column vectors is the matrix ``Rz @ Ry @ Rx``: intrinsic
-    Euler in the reversed order.
-    """
-    a = np.asarray(angles_xyz_deg, dtype=np.float64)
-    idx = ["XYZ".index(c) for c in reversed(axis_order)]
-    return euler_to_quat(a[..., idx], axis_order[::-1])
-
-
 def read_asf(asf_path) -> AsfSkeleton:
     """Read an ASF skeleton file.
 
@@ -198,7 +114,7 @@ def read_asf(asf_path) -> AsfSkeleton:
         non-numeric values, a hierarchy naming an unknown segment, or a segment left unattached.
     """
     path = str(asf_path)
-    lines, last_line = _lines(path, "ASF skeleton")
+    lines, last_line = text_lines(path, "ASF skeleton")
     section = None
     units: dict = {}
     length_scale = 1.0
@@ -230,7 +146,7 @@ def read_asf(asf_path) -> AsfSkeleton:
         if section == "units":
             units[key] = tok[1] if len(tok) > 1 else ""
             if key == "length" or key == "mass":
-                value = float(_floats(tok[1:], path, n, f"units {key}", 1)[0])
+                value = float(floats_at(tok[1:], path, n, f"units {key}", 1)[0])
                 if key == "length":
                     if not (value > 0 and np.isfinite(_INCH_CM / value)):
                         raise FormatError(
@@ -240,17 +156,15 @@ def read_asf(asf_path) -> AsfSkeleton:
                         )
                     length_scale = value
             elif key == "angle" and not units[key].lower().startswith(("deg", "rad")):
-                raise FormatError(
-                    f"expected ':units angle deg' or 'rad', found {_quote(units[key])}", path=path, line=n
-                )
+                raise FormatError(f"expected ':units angle deg' or 'rad', found {quote(units[key])}", path=path, line=n)
         elif section == "root":
             if key == "order":
                 root["order"] = tuple(t.lower() for t in tok[1:])
                 root["order_line"] = n
             elif key == "axis":
-                root["axis"] = _axis_order(tok[1] if len(tok) > 1 else "", path, n)
+                root["axis"] = axis_order(tok[1] if len(tok) > 1 else "", path, n)
             elif key in ("position", "orientation"):
-                root[key] = _floats(tok[1:], path, n, f"root {key}", 3)
+                root[key] = floats_at(tok[1:], path, n, f"root {key}", 3)
         elif section == "bonedata":
             if key == "begin":
                 bone = _Bone(name="", line=n)
@@ -261,12 +175,12 @@ def read_asf(asf_path) -> AsfSkeleton:
                     raise FormatError("bone has no name", path=path, line=bone.line)
                 if bone.direction is None or bone.length is None:
                     raise FormatError(
-                        f"bone {_quote(bone.name)} needs a direction and a length", path=path, line=bone.line
+                        f"bone {quote(bone.name)} needs a direction and a length", path=path, line=bone.line
                     )
                 if bone.axis is None:
                     bone.axis = np.zeros(3)
                 if bone.name in bones or bone.name == "root":
-                    raise FormatError(f"bone {_quote(bone.name)} defined twice", path=path, line=bone.line)
+                    raise FormatError(f"bone {quote(bone.name)} defined twice", path=path, line=bone.line)
                 if len(bones) >= MAX_JOINTS:
                     raise FormatError(
                         f"more than {MAX_JOINTS} bones; at most {MAX_JOINTS} are read "
@@ -277,26 +191,26 @@ def read_asf(asf_path) -> AsfSkeleton:
                 bones[bone.name] = bone
                 bone = None
             elif bone is None:
-                raise FormatError(f"expected 'begin' in :bonedata, found {_quote(s)}", path=path, line=n)
+                raise FormatError(f"expected 'begin' in :bonedata, found {quote(s)}", path=path, line=n)
             elif key == "name":
                 if len(tok) != 2:
                     raise FormatError("expected 'name <bone>'", path=path, line=n)
                 bone.name = tok[1]
             elif key == "direction":
-                bone.direction = _floats(tok[1:], path, n, "direction", 3)
+                bone.direction = floats_at(tok[1:], path, n, "direction", 3)
             elif key == "length":
-                bone.length = float(_floats(tok[1:], path, n, "length", 1)[0])
+                bone.length = float(floats_at(tok[1:], path, n, "length", 1)[0])
             elif key == "axis":
                 if len(tok) != 5:
                     raise FormatError("expected 'axis <x> <y> <z> <order>'", path=path, line=n)
-                bone.axis = _floats(tok[1:4], path, n, "axis", 3)
-                bone.axis_order = _axis_order(tok[4], path, n)
+                bone.axis = floats_at(tok[1:4], path, n, "axis", 3)
+                bone.axis_order = axis_order(tok[4], path, n)
             elif key == "dof":
                 dof = tuple(t.lower() for t in tok[1:])
                 bad = [d for d in dof if d not in _ROT_DOF]
                 if bad:
                     raise FormatError(
-                        f"unsupported degree of freedom {_quote(bad[0])} (only rx, ry, rz are read)", path=path, line=n
+                        f"unsupported degree of freedom {quote(bad[0])} (only rx, ry, rz are read)", path=path, line=n
                     )
                 if len(set(dof)) != len(dof):
                     raise FormatError("repeated degree of freedom", path=path, line=n)
@@ -315,7 +229,7 @@ def read_asf(asf_path) -> AsfSkeleton:
         raise FormatError("the :root section has no 'order' line", path=path, line=root["line"])
     bad = [t for t in root["order"] if t not in ("tx", "ty", "tz", "rx", "ry", "rz")]
     if bad:
-        raise FormatError(f"unknown root order token {_quote(bad[0])}", path=path, line=root["order_line"])
+        raise FormatError(f"unknown root order token {quote(bad[0])}", path=path, line=root["order_line"])
 
     children: dict[str, list[str]] = {"root": []}
     for bone_name in bones:
@@ -324,12 +238,12 @@ def read_asf(asf_path) -> AsfSkeleton:
     for n, tok in hierarchy_lines:
         par = tok[0]
         if par not in children:
-            raise FormatError(f"hierarchy names unknown segment {_quote(par)}", path=path, line=n)
+            raise FormatError(f"hierarchy names unknown segment {quote(par)}", path=path, line=n)
         for c in tok[1:]:
             if c not in bones:
-                raise FormatError(f"hierarchy names unknown bone {_quote(c)}", path=path, line=n)
+                raise FormatError(f"hierarchy names unknown bone {quote(c)}", path=path, line=n)
             if c in parent_of:
-                raise FormatError(f"bone {_quote(c)} has two parents", path=path, line=n)
+                raise FormatError(f"bone {quote(c)} has two parents", path=path, line=n)
             parent_of[c] = par
             children[par].append(c)
 
@@ -343,7 +257,7 @@ def read_asf(asf_path) -> AsfSkeleton:
         name, parent_index, depth = stack.pop()
         if depth > MAX_DEPTH:
             raise FormatError(
-                f"bone {_quote(name)} is {depth} bones below the root; at most {MAX_DEPTH} are read",
+                f"bone {quote(name)} is {depth} bones below the root; at most {MAX_DEPTH} are read",
                 path=path,
                 line=hierarchy_line[name],
             )
@@ -355,7 +269,7 @@ def read_asf(asf_path) -> AsfSkeleton:
     missing = [b for b in bones if b not in attached]
     if missing:
         raise FormatError(
-            f"bone {_quote(missing[0])} is not attached to the hierarchy", path=path, line=bones[missing[0]].line
+            f"bone {quote(missing[0])} is not attached to the hierarchy", path=path, line=bones[missing[0]].line
         )
 
     angle_unit = units.get("angle", "deg").lower()
@@ -371,7 +285,7 @@ def read_asf(asf_path) -> AsfSkeleton:
         for j, name in enumerate(order):
             if name == "root":
                 offsets[j] = root["position"]
-                axis_quats[j] = _acclaim_quat(root["orientation"] * to_deg, root["axis"])
+                axis_quats[j] = acclaim_quat(root["orientation"] * to_deg, root["axis"])
                 axis_orders.append(root["axis"])
                 channels.append(("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation"))
                 continue
@@ -385,7 +299,7 @@ def read_asf(asf_path) -> AsfSkeleton:
                 offsets[j] = pb.direction * pb.length
             if not children[name]:
                 end_sites.append((j, b.direction * b.length))
-            axis_quats[j] = _acclaim_quat(b.axis * to_deg, b.axis_order)
+            axis_quats[j] = acclaim_quat(b.axis * to_deg, b.axis_order)
             axis_orders.append(b.axis_order)
             channels.append(("Zrotation", "Yrotation", "Xrotation"))
         bad_offset = ~np.isfinite(offsets).all(axis=1)
@@ -403,7 +317,7 @@ def read_asf(asf_path) -> AsfSkeleton:
             name = order[bad_site[0]]
         line = bones[name].line if name in bones else root["line"]
         raise FormatError(
-            f"{_quote(name)}: direction * length, or the axis converted to degrees, overflows the float64 range",
+            f"{quote(name)}: direction * length, or the axis converted to degrees, overflows the float64 range",
             path=path,
             line=line,
         )
@@ -432,7 +346,7 @@ def read_asf(asf_path) -> AsfSkeleton:
 
 def _read_amc(path, asf: AsfSkeleton):
     """Per-segment value arrays {name: (n_frames, n_dof)}, the first frame number, and degrees flag."""
-    lines, last_line = _lines(path, "AMC motion")
+    lines, last_line = text_lines(path, "AMC motion")
     degrees = True
     body_start = 0
     for i, (_n, s) in enumerate(lines):
@@ -456,7 +370,7 @@ def _read_amc(path, asf: AsfSkeleton):
             lacking = [b for b in needed if b not in current]
             if lacking:
                 raise FormatError(
-                    f"frame {numbers[-1]} has no values for {_quote(lacking[0])}", path=path, line=frame_line
+                    f"frame {numbers[-1]} has no values for {quote(lacking[0])}", path=path, line=frame_line
                 )
             frames.append(current)
             frame_lines.append(frame_line)
@@ -473,13 +387,13 @@ def _read_amc(path, asf: AsfSkeleton):
             frame_line = n
             continue
         if current is None:
-            raise FormatError(f"expected a frame number, found {_quote(s)}", path=path, line=n)
+            raise FormatError(f"expected a frame number, found {quote(s)}", path=path, line=n)
         name = tok[0]
         if name not in width:
-            raise FormatError(f"segment {_quote(name)} is not in the skeleton", path=path, line=n)
+            raise FormatError(f"segment {quote(name)} is not in the skeleton", path=path, line=n)
         if name in current:
-            raise FormatError(f"segment {_quote(name)} appears twice in frame {numbers[-1]}", path=path, line=n)
-        current[name] = _floats(tok[1:], path, n, f"{_quote(name)} ({width[name]} degrees of freedom)", width[name])
+            raise FormatError(f"segment {quote(name)} appears twice in frame {numbers[-1]}", path=path, line=n)
+        current[name] = floats_at(tok[1:], path, n, f"{quote(name)} ({width[name]} degrees of freedom)", width[name])
     close()
     if not frames:
         raise FormatError(
@@ -585,12 +499,12 @@ def _check_lengths(
     if bad is not None:
         j = bad[0]
         segment = asf.order[sk.parents[j]] if j > 0 else "root"  # a joint's offset is its parent bone
-        raise refuse(f"{_quote(segment)}: direction * length", float(sk.offsets[bad]), asf_path, asf.lines.get(segment))
+        raise refuse(f"{quote(segment)}: direction * length", float(sk.offsets[bad]), asf_path, asf.lines.get(segment))
     for j, offset in sk.end_sites:
         bad = first_too_long(offset, cm_per_unit)
         if bad is not None:
             raise refuse(
-                f"{_quote(asf.order[j])}: direction * length", float(offset[bad]), asf_path, asf.lines.get(asf.order[j])
+                f"{quote(asf.order[j])}: direction * length", float(offset[bad]), asf_path, asf.lines.get(asf.order[j])
             )
     bad = first_too_long(values[:, :3], cm_per_unit)  # the root's translation channels
     if bad is not None:
@@ -614,7 +528,7 @@ def _convert(asf: AsfSkeleton, data, values, starts, to_deg) -> None:
             else:
                 values[:, starts[j] + "XYZ".index(_POS_DOF[d])] = vals[:, k]
         c = asf.axis_quats[j]
-        m = _acclaim_quat(angles, asf.axis_orders[j])
+        m = acclaim_quat(angles, asf.axis_orders[j])
         local = quat_mul(quat_mul(c, m), quat_conj(c))
         rot_cols = starts[j] + (3 if name == "root" else 0) + np.arange(3)
         values[:, rot_cols] = quat_to_euler(local, BVH_ROTATION_ORDER)

@@ -68,5 +68,8 @@ def blender_addon(tmp_path_factory):
     bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo=module, enable_on_install=True)
     assert hasattr(bpy.ops.keyposes, "reduce_to_key_poses") and hasattr(bpy.ops.keyposes, "import_key_poses")
     yield module
-    index = next(i for i, r in enumerate(bpy.context.preferences.extensions.repos) if r.name == "keyposes_test")
-    bpy.ops.preferences.extension_repo_remove(index=index, remove_files=True)
+    # gone already when a later test reset Blender's preferences (read_factory_settings)
+    repos = list(bpy.context.preferences.extensions.repos)
+    index = next((i for i, r in enumerate(repos) if r.name == "keyposes_test"), None)
+    if index is not None:
+        bpy.ops.preferences.extension_repo_remove(index=index, remove_files=True)

@@ -103,7 +103,8 @@ def test_comparison_table_and_csv_leave_the_cm_columns_blank(without_model):
     table = comparison_table([cmp])
     assert f"cm '-': {NO_POSITIONS}." in table
     rows = [line.split() for line in table.splitlines() if line.strip().startswith(("uniform", "greedy"))]
-    assert rows and all(r[6:9] == ["-", "-", "-"] for r in rows)
+    # name, keys, stored floats, ratio %, MAE, RMSE, max, then the three cm columns
+    assert rows and all(r[7:10] == ["-", "-", "-"] for r in rows)
     csv_rows = comparison_csv([cmp]).splitlines()[1:]
     assert all(",,," in r for r in csv_rows)
 

@@ -327,7 +327,8 @@ def add_common(p: argparse.ArgumentParser) -> None:
         "the target plays them: slerp of joint rotations (glTF engines, USD), nlerp (Blender's "
         "quaternion curves), euler = linear interpolation of the channels (Euler curves; 'linear' is "
         "its older name); channel errors always use the paper's linear rebuild (default: "
-        "%(default)s; keyposes export --target blender: nlerp)",
+        f"{d.rebuild}; with --export or keyposes export, the target's: nlerp for --target blender, "
+        "euler for an .fbx)",
     )
     p.add_argument(
         "--random-state",

@@ -179,13 +179,8 @@ def _figure_html(title, caption, uri):
 # --------------------------------------------------------------------------- sections
 
 
-_SUMMARY_COLS = (
-    ("clip", "clip", None),
-    ("method", "method", None),
-    ("n_frames_used", "frames", "{:.0f}"),
-    ("n_keys", "keys", "{:.0f}"),
-    ("ratio_pct", "ratio (%)", "{:.2f}"),
-    ("mae", "MAE", "{:.4g}"),
+#: The error and time columns every table of the report ends with (key of the row, header, format).
+_ERROR_COLS = (
     ("position_mean_cm", "pos. mean (cm)", "{:.3g}"),
     ("position_p99_cm", "pos. p99 (cm)", "{:.3g}"),
     ("position_max_cm", "pos. max (cm)", "{:.3g}"),
@@ -196,6 +191,17 @@ _SUMMARY_COLS = (
     ("skating_ratio", "skating ratio", "{:.3f}"),
     ("skating_ratio_original", "skating ratio, original", "{:.3f}"),
     ("seconds", "time (s)", "{:.2f}"),
+)
+
+_SUMMARY_COLS = (
+    ("clip", "clip", None),
+    ("method", "method", None),
+    ("n_frames_used", "frames", "{:.0f}"),
+    ("n_keys", "keys", "{:.0f}"),
+    ("stored_floats", "stored floats", "{:.0f}"),
+    ("ratio_pct", "ratio (%)", "{:.2f}"),
+    ("mae", "MAE", "{:.4g}"),
+    *_ERROR_COLS,
 )
 
 
@@ -257,19 +263,11 @@ def _summary_section(clips, ids):
 _METHOD_COLS = (
     ("method", "method", None),
     ("n_keys", "keys", "{:.0f}"),
+    ("stored_floats", "stored floats", "{:.0f}"),
     ("ratio_pct", "ratio (%)", "{:.2f}"),
     ("mae", "MAE", "{:.4g}"),
     ("rmse", "RMSE", "{:.4g}"),
-    ("position_mean_cm", "pos. mean (cm)", "{:.3g}"),
-    ("position_p99_cm", "pos. p99 (cm)", "{:.3g}"),
-    ("position_max_cm", "pos. max (cm)", "{:.3g}"),
-    ("position_max_frame", "worst frame", "{:.0f}"),
-    ("position_max_joint", "worst joint", None),
-    ("skate_cm", "skate (cm/frame)", "{:.3g}"),
-    ("stance_drift_max_cm", "stance drift (cm)", "{:.3g}"),
-    ("skating_ratio", "skating ratio", "{:.3f}"),
-    ("skating_ratio_original", "skating ratio, original", "{:.3f}"),
-    ("seconds", "time (s)", "{:.2f}"),
+    *_ERROR_COLS,
 )
 
 

@@ -3,7 +3,12 @@ imports another)."""
 
 from __future__ import annotations
 
+import contextlib
+import os
+from pathlib import Path
+
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from keyposes.clip import Clip
@@ -635,3 +640,39 @@ def planted_walk(*, step_frames=30, n_steps=6, jump_frames=24, hold_frames=15):
         P[:, toe] = np.stack([x + 15.0, FLOOR + y, np.full(n, z)], axis=1)
     # the hold: both feet planted and the hips still, over the last frames
     return P, np.array(contact, dtype=bool), apex, (first_hold, n - 1)
+
+
+#: Debian's Chromium, or the one ``KEYPOSES_CHROMIUM`` names, and the flags it needs on these
+#: machines (no background networking: the network is closed).
+CHROMIUM = os.environ.get("KEYPOSES_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+@contextlib.contextmanager
+def chromium_context(profile_dir):
+    """A headless Chromium driven by Playwright (a fresh profile in ``profile_dir``, a 1200 x 900
+    viewport), closed afterwards; skips the test without Playwright or Chromium."""
+    sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright (pip install playwright) is absent")
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install -y chromium, or set KEYPOSES_CHROMIUM)")
+    with sync_api.sync_playwright() as pw:
+        context = pw.chromium.launch_persistent_context(
+            str(profile_dir),
+            executable_path=CHROMIUM,
+            headless=True,
+            args=CHROMIUM_ARGS,
+            viewport={"width": 1200, "height": 900},
+        )
+        try:
+            yield context
+        finally:
+            context.close()

@@ -6,35 +6,24 @@ the path in ``KEYPOSES_CHROMIUM``, driven by Playwright's Python package.
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import pytest
 
 from keyposes import report
 
-from builders import HOSTILE_SOURCE, hostile_joints, marker_extraction, synthetic_comparison, synthetic_extraction
+from builders import (
+    HOSTILE_SOURCE,
+    chromium_context,
+    hostile_joints,
+    marker_extraction,
+    synthetic_comparison,
+    synthetic_extraction,
+)
 
 pytestmark = pytest.mark.browser
-
-CHROMIUM = os.environ.get("KEYPOSES_CHROMIUM", "/usr/bin/chromium")
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 
 
 @pytest.fixture(scope="module")
 def browser_page(tmp_path_factory):
-    sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright (pip install playwright) is absent")
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install -y chromium, or set KEYPOSES_CHROMIUM)")
     tmp = tmp_path_factory.mktemp("browser")
     clips = [
         synthetic_comparison(source=HOSTILE_SOURCE, joint_names=hostile_joints(), scale=3.0),
@@ -50,25 +39,15 @@ def browser_page(tmp_path_factory):
         max_player_frames=100,
     )
     events = {"console": [], "failed": [], "requests": []}
-    with sync_api.sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(
-            str(tmp / "profile"),
-            executable_path=CHROMIUM,
-            headless=True,
-            args=ARGS,
-            viewport={"width": 1200, "height": 900},
-        )
-        try:
-            page = context.new_page()
-            page.on("console", lambda m: events["console"].append((m.type, m.text)))
-            page.on("pageerror", lambda e: events["console"].append(("pageerror", str(e))))
-            page.on("requestfailed", lambda r: events["failed"].append(r.url))
-            page.on("request", lambda r: events["requests"].append(r.url))
-            page.goto(path.as_uri())
-            page.wait_for_function("document.querySelectorAll('.kp-player .kp-key').length > 0")
-            yield page, events, clips, tmp
-        finally:
-            context.close()
+    with chromium_context(tmp / "profile") as context:
+        page = context.new_page()
+        page.on("console", lambda m: events["console"].append((m.type, m.text)))
+        page.on("pageerror", lambda e: events["console"].append(("pageerror", str(e))))
+        page.on("requestfailed", lambda r: events["failed"].append(r.url))
+        page.on("request", lambda r: events["requests"].append(r.url))
+        page.goto(path.as_uri())
+        page.wait_for_function("document.querySelectorAll('.kp-player .kp-key').length > 0")
+        yield page, events, clips, tmp
 
 
 def test_loads_without_errors_or_fetches(browser_page):

@@ -3,59 +3,31 @@ per contact span, each on the timeline's frame axis (measured on screen)."""
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import pytest
 
 from keyposes import report
 from keyposes.contacts import clip_contacts
 
-from builders import marker_extraction, synthetic_extraction
+from builders import chromium_context, marker_extraction, synthetic_extraction
 
 pytestmark = pytest.mark.browser
-
-CHROMIUM = os.environ.get("KEYPOSES_CHROMIUM", "/usr/bin/chromium")
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 
 
 @pytest.fixture(scope="module")
 def page_and_clips(tmp_path_factory):
-    sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright (pip install playwright) is absent")
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install -y chromium, or set KEYPOSES_CHROMIUM)")
     tmp = tmp_path_factory.mktemp("contacts_browser")
     clips = [synthetic_extraction(n_frames=240, source="walk/feet.bvh"), marker_extraction()]
     path = report.write_report(
         clips, tmp / "report.html", settings={}, versions={"keyposes": "test"}, figures=False, max_player_frames=100
     )
     errors = []
-    with sync_api.sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(
-            str(tmp / "profile"),
-            executable_path=CHROMIUM,
-            headless=True,
-            args=ARGS,
-            viewport={"width": 1200, "height": 900},
-        )
-        try:
-            page = context.new_page()
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.on("console", lambda m: errors.append(m.text) if m.type in ("error", "warning") else None)
-            page.goto(path.as_uri())
-            page.wait_for_function("document.querySelectorAll('.kp-lane').length > 0")
-            yield page, clips, errors, tmp
-        finally:
-            context.close()
+    with chromium_context(tmp / "profile") as context:
+        page = context.new_page()
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("console", lambda m: errors.append(m.text) if m.type in ("error", "warning") else None)
+        page.goto(path.as_uri())
+        page.wait_for_function("document.querySelectorAll('.kp-lane').length > 0")
+        yield page, clips, errors, tmp
 
 
 def test_lanes_hold_every_span_on_the_key_axis(page_and_clips):

@@ -676,3 +676,52 @@ def chromium_context(profile_dir):
             yield context
         finally:
             context.close()
+
+
+def sample_cut(path, *, n: int = 11, step: int = 12):
+    """``n`` frames of a clip, one in ``step`` after its first (T-pose) frame, as a Motion of its
+    own: a real clip small enough for the brute-force oracles."""
+    from keyposes.io import read
+
+    m = read(path)
+    return m.replace(values=m.values[1::step][:n].copy(), reference_frame=None)
+
+
+def chain_motion(
+    seed: int,
+    n: int,
+    *,
+    root_sd: float = 2.0,
+    root_integrations: int = 1,
+    turn_deg: float = 25.0,
+    limb_deg: float = 30.0,
+):
+    """A 4-joint chain (root, spine, arm, hand) with position channels on a child joint, as
+    Bandai and Brekel files have, in random motion at 30 fps, 2 cm per unit: the root path a
+    random walk of steps ``root_sd`` (integrated ``root_integrations`` times: 2 is smooth), its
+    turns steps of ``turn_deg`` degrees, the spine's translation a small walk, the limbs' angles
+    steps of ``limb_deg``."""
+    from keyposes.motion import Motion
+
+    rng = np.random.default_rng(seed)
+    pos = ("Xposition", "Yposition", "Zposition")
+    sk = Skeleton(
+        ("root", "spine", "arm", "hand"),
+        np.array([-1, 0, 1, 2]),
+        [[0, 0, 0], [0, 10, 0], [5, 0, 0], [0, 8, 0]],
+        [
+            pos + ("Zrotation", "Xrotation", "Yrotation"),
+            pos + ("Zrotation", "Yrotation", "Xrotation"),
+            ("Xrotation", "Yrotation", "Zrotation"),
+            (),
+        ],
+    )
+    v = np.zeros((n, 15))
+    root = rng.normal(0, root_sd, (n, 3))
+    for _ in range(root_integrations):
+        root = np.cumsum(root, axis=0)
+    v[:, 0:3] = root
+    v[:, 3:6] = np.cumsum(rng.normal(0, turn_deg, (n, 3)), axis=0)
+    v[:, 6:9] = [0, 10, 0] + np.cumsum(rng.normal(0, 0.5, (n, 3)), axis=0)
+    v[:, 9:15] = np.cumsum(rng.normal(0, limb_deg, (n, 6)), axis=0)
+    return Motion(values=v, frame_time=1 / 30, skeleton=sk, cm_per_unit=2.0)

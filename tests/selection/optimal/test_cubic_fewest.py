@@ -12,37 +12,10 @@ from keyposes.exporters import played_positions
 from keyposes.exporters._pose import key_poses
 from keyposes.features import make_clip
 from keyposes.io import read
-from keyposes.motion import Motion, Skeleton
 from keyposes.selection.optimal import _cubic_kernels, cubic
 from keyposes.selection.optimal.position_cost import position_model
 
-
-def small_walk(sample_bvh, n=11, step=9):
-    m = read(sample_bvh)
-    return m.replace(values=m.values[1::step][:n].copy(), reference_frame=None)
-
-
-def chain(seed, n=10):
-    """Four joints, position channels on a child (Bandai/Brekel style), smooth random motion."""
-    rng = np.random.default_rng(seed)
-    pos = ("Xposition", "Yposition", "Zposition")
-    sk = Skeleton(
-        ("root", "spine", "arm", "hand"),
-        np.array([-1, 0, 1, 2]),
-        [[0, 0, 0], [0, 10, 0], [5, 0, 0], [0, 8, 0]],
-        [
-            pos + ("Zrotation", "Xrotation", "Yrotation"),
-            pos + ("Zrotation", "Yrotation", "Xrotation"),
-            ("Xrotation", "Yrotation", "Zrotation"),
-            (),
-        ],
-    )
-    v = np.zeros((n, 15))
-    v[:, 0:3] = np.cumsum(np.cumsum(rng.normal(0, 1, (n, 3)), axis=0), axis=0)
-    v[:, 3:6] = np.cumsum(rng.normal(0, 20, (n, 3)), axis=0)
-    v[:, 6:9] = [0, 10, 0] + np.cumsum(rng.normal(0, 0.5, (n, 3)), axis=0)
-    v[:, 9:15] = np.cumsum(rng.normal(0, 25, (n, 6)), axis=0)
-    return Motion(values=v, frame_time=1 / 30, skeleton=sk, cm_per_unit=2.0)
+from builders import chain_motion, sample_cut
 
 
 def exported_error(motion, keys) -> float:
@@ -60,7 +33,11 @@ def all_key_sets(n):
 
 @pytest.mark.parametrize("case", ["walk", "chain0", "chain1"])
 def test_fewest_cubic_keys_equal_brute_force_on_the_exported_playback(sample_bvh, case):
-    motion = small_walk(sample_bvh) if case == "walk" else chain(int(case[-1]))
+    motion = (
+        sample_cut(sample_bvh, step=9)
+        if case == "walk"
+        else chain_motion(int(case[-1]), 10, root_sd=1.0, root_integrations=2, turn_deg=20, limb_deg=25)
+    )
     clip = make_clip(motion)
     n = clip.n_frames
     sets = list(all_key_sets(n))

@@ -11,11 +11,13 @@ import pytest
 from keyposes.features import make_clip
 from keyposes.io import read
 from keyposes.kinematics import local_quaternions, local_translations
-from keyposes.motion import Motion, Skeleton
+from keyposes.motion import Motion
 from keyposes.reconstruction import rebuilt_positions
 from keyposes.rotations import quat_to_matrix
 from keyposes.selection.optimal.position_cost import keys_cost, position_model
 from keyposes.selection.optimal.positions import fewest_keys, position_path
+
+from builders import chain_motion, sample_cut
 
 
 def independent_nlerp_positions(motion: Motion, keys=None) -> np.ndarray:
@@ -50,33 +52,6 @@ def errors(motion, keys):
     return np.linalg.norm(independent_nlerp_positions(motion, keys) - independent_nlerp_positions(motion), axis=-1)
 
 
-def small_walk(sample_bvh, n=11, step=12):
-    m = read(sample_bvh)
-    return m.replace(values=m.values[1::step][:n].copy(), reference_frame=None)
-
-
-def chain(seed, n=9):
-    rng = np.random.default_rng(seed)
-    pos = ("Xposition", "Yposition", "Zposition")
-    sk = Skeleton(
-        ("root", "spine", "arm", "hand"),
-        np.array([-1, 0, 1, 2]),
-        [[0, 0, 0], [0, 10, 0], [5, 0, 0], [0, 8, 0]],
-        [
-            pos + ("Zrotation", "Xrotation", "Yrotation"),
-            pos + ("Zrotation", "Yrotation", "Xrotation"),
-            ("Xrotation", "Yrotation", "Zrotation"),
-            (),
-        ],
-    )
-    v = np.zeros((n, 15))
-    v[:, 0:3] = np.cumsum(rng.normal(0, 2, (n, 3)), axis=0)
-    v[:, 3:6] = np.cumsum(rng.normal(0, 40, (n, 3)), axis=0)  # large turns: nlerp and slerp differ
-    v[:, 6:9] = [0, 10, 0] + np.cumsum(rng.normal(0, 0.5, (n, 3)), axis=0)
-    v[:, 9:15] = np.cumsum(rng.normal(0, 45, (n, 6)), axis=0)
-    return Motion(values=v, frame_time=1 / 30, skeleton=sk, cm_per_unit=2.0)
-
-
 def all_key_sets(n):
     for r in range(0, n - 1):
         for inner in itertools.combinations(range(1, n - 1), r):
@@ -97,7 +72,7 @@ def test_nlerp_kernel_equals_the_library_and_an_independent_rebuild(sample_bvh):
 
 @pytest.mark.parametrize("case", ["walk", "chain0", "chain1", "chain2"])
 def test_nlerp_fewest_and_every_count_equal_brute_force(sample_bvh, case):
-    motion = small_walk(sample_bvh) if case == "walk" else chain(int(case[-1]))
+    motion = sample_cut(sample_bvh) if case == "walk" else chain_motion(int(case[-1]), 9, turn_deg=40, limb_deg=45)
     clip = make_clip(motion)
     n = clip.n_frames
     sets = list(all_key_sets(n))

@@ -12,12 +12,14 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from keyposes.features import make_clip
 from keyposes.io import read
-from keyposes.motion import Motion, Skeleton
+from keyposes.motion import Motion
 from keyposes.reconstruction import rebuilt_positions
 from keyposes.selection import uniform
 from keyposes.selection.optimal import position_cost
 from keyposes.selection.optimal import positions as position_optimal
 from keyposes.selection.optimal.joint_groups import budget_weights, joint_groups
+
+from builders import chain_motion, sample_cut
 
 # ---------------------------------------------------------------------------------------
 # An independent rebuild: scipy rotations and slerp, forward kinematics written out here
@@ -75,34 +77,6 @@ def independent_errors(motion, keys):
 # Small clips
 
 
-def sample_small(sample_bvh, n=11, step=12):
-    m = read(sample_bvh)
-    return m.replace(values=m.values[1::step][:n].copy(), reference_frame=None)
-
-
-def synthetic(seed, n=9):
-    """A 4-joint chain with position channels on a child joint (like Bandai/Brekel files)."""
-    rng = np.random.default_rng(seed)
-    pos = ("Xposition", "Yposition", "Zposition")
-    sk = Skeleton(
-        ("root", "spine", "arm", "hand"),
-        np.array([-1, 0, 1, 2]),
-        [[0, 0, 0], [0, 10, 0], [5, 0, 0], [0, 8, 0]],
-        [
-            pos + ("Zrotation", "Xrotation", "Yrotation"),
-            pos + ("Zrotation", "Yrotation", "Xrotation"),
-            ("Xrotation", "Yrotation", "Zrotation"),
-            (),
-        ],
-    )
-    v = np.zeros((n, 15))
-    v[:, 0:3] = np.cumsum(rng.normal(0, 2, (n, 3)), axis=0)
-    v[:, 3:6] = np.cumsum(rng.normal(0, 25, (n, 3)), axis=0)
-    v[:, 6:9] = [0, 10, 0] + np.cumsum(rng.normal(0, 0.5, (n, 3)), axis=0)
-    v[:, 9:15] = np.cumsum(rng.normal(0, 30, (n, 6)), axis=0)
-    return Motion(values=v, frame_time=1 / 30, skeleton=sk, cm_per_unit=2.0)
-
-
 def all_key_sets(n):
     for r in range(0, n - 1):
         for inner in itertools.combinations(range(1, n - 1), r):
@@ -110,9 +84,9 @@ def all_key_sets(n):
 
 
 def small_cases(sample_bvh):
-    yield "walk", sample_small(sample_bvh)
+    yield "walk", sample_cut(sample_bvh)
     for seed in (0, 1, 2):
-        yield f"synthetic{seed}", synthetic(seed)
+        yield f"synthetic{seed}", chain_motion(seed, 9)
 
 
 def test_kernel_matches_the_library_rebuild_and_an_independent_one(sample_bvh):
@@ -175,7 +149,7 @@ def test_every_objective_and_budget_equals_brute_force(sample_bvh, weighted):
 
 
 def test_bad_arguments():
-    clip = make_clip(synthetic(0))
+    clip = make_clip(chain_motion(0, 9))
     with pytest.raises(ValueError, match="max_error"):
         position_optimal.fewest_keys(clip, -1.0)
     with pytest.raises(ValueError, match="weights"):
@@ -248,7 +222,7 @@ def test_never_more_keys_than_uniform(shared_data, path):
 def test_translations_from_positions_equal_those_from_the_channels(sample_bvh):
     from keyposes.kinematics import local_translations
 
-    for motion in (synthetic(3, n=30), read(sample_bvh)):
+    for motion in (chain_motion(3, 30), read(sample_bvh)):
         clip = make_clip(motion)
         carrier = Motion(values=clip.channels, frame_time=1.0, skeleton=motion.skeleton)
         want = local_translations(carrier) * motion.cm_per_unit
@@ -276,7 +250,7 @@ def test_registry_adapters(sample_bvh):
 
 
 def test_fewest_keys_under_a_cap_meet_the_budget_and_say_whether_exact(sample_bvh):
-    clip = make_clip(sample_small(sample_bvh, n=40, step=3))
+    clip = make_clip(sample_cut(sample_bvh, n=40, step=3))
     model = position_cost.position_model(clip)
     n = clip.n_frames
     for budget in (0.5, 2.0, 6.0):

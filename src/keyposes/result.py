@@ -26,23 +26,12 @@ from keyposes.storage import stored_floats
 
 __all__ = ["BATCH_COLUMNS", "COMPARE_COLUMNS", "TABLE_COLUMNS", "Errors", "Extraction", "Result"]
 
+_POSITIONS = ("position_mean_cm", "position_p99_cm", "position_max_cm")
+_WORST = ("position_max_frame", "position_max_joint")
+_FEET_AND_TIME = ("skate_cm", "stance_drift_max_cm", "skating_ratio", "skating_ratio_original", "seconds")
+
 #: Columns of the comparison table and CSV (after source and method).
-TABLE_COLUMNS = (
-    "n_keys",
-    "stored_floats",
-    "compression_ratio",
-    "mae",
-    "rmse",
-    "max_abs",
-    "position_mean_cm",
-    "position_p99_cm",
-    "position_max_cm",
-    "skate_cm",
-    "stance_drift_max_cm",
-    "skating_ratio",
-    "skating_ratio_original",
-    "seconds",
-)
+TABLE_COLUMNS = ("n_keys", "stored_floats", "compression_ratio", "mae", "rmse", "max_abs", *_POSITIONS, *_FEET_AND_TIME)
 #: One method's entry in a comparison record (``keyposes compare --json``).
 COMPARE_COLUMNS = (
     "keys",
@@ -52,16 +41,9 @@ COMPARE_COLUMNS = (
     "mae",
     "rmse",
     "max_abs",
-    "position_mean_cm",
-    "position_p99_cm",
-    "position_max_cm",
-    "position_max_frame",
-    "position_max_joint",
-    "skate_cm",
-    "stance_drift_max_cm",
-    "skating_ratio",
-    "skating_ratio_original",
-    "seconds",
+    *_POSITIONS,
+    *_WORST,
+    *_FEET_AND_TIME,
 )
 #: One clip's row in a batch summary (``summary.json`` and ``summary.csv``).
 BATCH_COLUMNS = (
@@ -71,16 +53,9 @@ BATCH_COLUMNS = (
     "stored_floats",
     "compression_ratio",
     "mae",
-    "position_mean_cm",
-    "position_p99_cm",
-    "position_max_cm",
-    "position_max_frame",
-    "position_max_joint",
-    "skate_cm",
-    "stance_drift_max_cm",
-    "skating_ratio",
-    "skating_ratio_original",
-    "seconds",
+    *_POSITIONS,
+    *_WORST,
+    *_FEET_AND_TIME,
 )
 
 

@@ -21,9 +21,9 @@ import sys
 
 import bpy
 import numpy as np
-from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from . import keyfile, reduce
+from . import constraints, keyfile, reduce
 from .import_keys import KEYPOSES_OT_import, menu_import
 
 _METHOD_ITEMS = [
@@ -120,22 +120,25 @@ def cm_per_unit(context, obj) -> float:
     return 100.0 * context.scene.unit_settings.scale_length * float(obj.matrix_world.to_scale()[0])
 
 
-def _candidates(method, heads_cm, joints):
-    """Keys by count for ``method`` (rows)."""
+def _candidates(method, heads_cm, joints, rules: constraints.Rules):
+    """Keys by count for ``method`` (rows), holding the rules' forced rows and spacing."""
     X = reduce.positions_features(heads_cm[:, joints])
     n = X.shape[0]
+    kw = {"min_spacing": rules.min_spacing, "forced": rules.forced}
     if method == "optimal":
-        return reduce.OptimalLayers(X).keys
+        return reduce.OptimalLayers(X, **kw).keys
     if method == "greedy":
-        return lambda k: reduce.greedy_keys(X, k)
+        return lambda k: reduce.greedy_keys(X, k, **kw)
     if method == "uniform":
-        return lambda k: reduce.uniform_keys(n, k)
+        return lambda k: reduce.uniform_keys(n, k, **kw)
     raise ValueError(f"unknown method {method!r}; choose one of {', '.join(reduce.METHODS)}")
 
 
 def library_exact(names, parents, rest_local, ch: reduce.Channels, heads_cm, cm, joints):
-    """A function ``(budget, cubic=False) -> keys``: the keyposes library's exact cm optimum on
-    these bones (``cubic``: its fewest cubic keys, None where the library has no cubic optimum).
+    """A function ``(budget, cubic=False, rules=None, frame_scale=1.0) -> keys``: the keyposes
+    library's exact cm optimum on these bones (``cubic``: its fewest cubic keys, None where the
+    library has no cubic optimum), holding the forced rows and spacing of ``rules`` and within
+    its per-frame budgets (times ``frame_scale``).
 
     The library rebuilds each bone's local rotation (rest rotation times the pose rotation,
     which blends as the pose rotation does) by nlerp where every bone is in quaternion mode (what
@@ -149,13 +152,9 @@ def library_exact(names, parents, rest_local, ch: reduce.Channels, heads_cm, cm,
         keyposes is not installed in Blender's Python (the message says how to install it), or
         the bones scale (the library's rebuild has no scale).
     """
-    try:
-        import keyposes
-        from keyposes.motion import Skeleton
-        from keyposes.rotations import make_continuous, matrix_to_quat
-    except ImportError:
-        raise ValueError(f"the exact optimum needs the keyposes library in Blender's Python: "
-                         f"{sys.executable} -m pip install keyposes") from None
+    skeleton = constraints.skeleton(names, parents, "the exact optimum")
+    import keyposes
+    from keyposes.rotations import make_continuous, matrix_to_quat
     try:  # keyposes 0.2 (selection.optimal package), then 0.1
         from keyposes.selection.optimal.position_cost import position_model_from_arrays
         from keyposes.selection.optimal.positions import fewest_keys
@@ -173,63 +172,95 @@ def library_exact(names, parents, rest_local, ch: reduce.Channels, heads_cm, cm,
     local = rest_local[None, :, :3, :3] @ R
     quats = make_continuous(matrix_to_quat(local))
     trans = (rest_local[None, :, :3, 3] + np.einsum("bij,fbj->fbi", rest_local[:, :3, :3], ch.locations)) * cm
-    skeleton = Skeleton(names=tuple(names), parents=parents, offsets=np.zeros((len(names), 3)),
-                        channels=tuple(("Zrotation", "Yrotation", "Xrotation") for _ in names))
     weights = np.zeros(len(names))
     weights[joints] = 1.0
     # quaternion bones play nlerp in Blender: the library's nlerp rebuild is then exactly what
     # Blender plays (nlerp commutes with the constant rest rotation); Euler bones blend their
     # angles, which no library rebuild models here, so slerp and the repair
     played = {"rebuild": "nlerp"} if all(m == "QUATERNION" for m in ch.modes) else {}
-    try:
-        model = position_model_from_arrays(skeleton, heads_cm, quats, weights, translations=trans, **played)
-    except TypeError:  # a keyposes without rebuild modes: slerp, repaired where Blender is over
-        model = position_model_from_arrays(skeleton, heads_cm, quats, weights, translations=trans)
     try:  # keyposes with the cubic optimum (its tangent fit is the one the Bezier handles use)
         from keyposes.selection.optimal.cubic import fewest_cubic_keys
     except ImportError:
         fewest_cubic_keys = None
 
-    def keys_for(budget, cubic=False):
-        if cubic:
-            return None if fewest_cubic_keys is None else fewest_cubic_keys(model, budget).keys
-        return fewest_keys(model, budget).keys
+    def model(a, b, frame_budgets, budget):
+        """The position model of the rows ``a .. b`` (frame budgets in cm, or None)."""
+        cut = slice(a, b + 1)
+        per_frame = {} if frame_budgets is None else {"frame_budgets": frame_budgets[cut], "max_error": budget}
+        try:
+            return position_model_from_arrays(skeleton, heads_cm[cut], quats[cut], weights, translations=trans[cut],
+                                              **played, **per_frame)
+        except TypeError:  # a keyposes without rebuild modes or frame budgets
+            if per_frame:
+                raise ValueError(f"keyposes {keyposes.__version__} in Blender's Python has no per-frame budgets "
+                                 f"(the foot drift): {sys.executable} -m pip install -U keyposes") from None
+            return position_model_from_arrays(skeleton, heads_cm[cut], quats[cut], weights, translations=trans[cut])
+
+    def keys_for(budget, cubic=False, rules=None, frame_scale=1.0):
+        """The exact keys within ``budget`` (cm) honouring ``rules`` (forced rows, spacing, and
+        per-frame budgets times ``frame_scale``), section by section between forced rows; None
+        for ``cubic`` where the library has none (or with rules it cannot honour)."""
+        n = heads_cm.shape[0]
+        rules = rules or constraints.Rules(reduce.forced_rows(None, n))
+        frame_budgets = None if rules.frame_budgets is None else rules.frame_budgets * frame_scale
+        if cubic and (fewest_cubic_keys is None or frame_budgets is not None or rules.min_spacing > 1):
+            return None
+        spacing = {"min_spacing": rules.min_spacing} if rules.min_spacing > 1 else {}
+
+        def fewest_in(a, b):
+            m = model(a, b, frame_budgets, budget)
+            if cubic:
+                return fewest_cubic_keys(m, budget).keys
+            return fewest_keys(m, budget, **spacing).keys
+
+        if rules.forced.size == 2:
+            return fewest_in(0, n - 1)
+        from keyposes.selection.forced import fewest_by_sections
+
+        return fewest_by_sections(fewest_in, rules.forced)
 
     return keys_for
 
 
 def choose_keys(method, heads_cm, joints, played_cm, *, n_keys=None, max_error_cm=None, exact=None,
-                segment_cm=None, bezier=False):
+                segment_cm=None, bezier=False, rules=None, budget_cm=None):
     """Keys (rows) by ``method``: a count, or the fewest whose played error is within a cm budget.
 
-    ``played_cm(keys)`` is the error as Blender plays the keys (the model). For ``exact`` the
-    library's optimum for its own rebuild is taken and, where Blender's way of playing a
-    segment is over the budget, keys are added inside that segment only
-    (:func:`.reduce.repair` with ``segment_cm(a, b)``, the played error of one segment).
+    ``played_cm(keys)`` is the error as Blender plays the keys (the model; with per-frame
+    budgets, :func:`.reduce.excess`). For ``exact`` the library's optimum for its own rebuild is
+    taken and, where Blender's way of playing a segment is over the budget, keys are added
+    inside that segment only (:func:`.reduce.repair` with ``segment_cm(a, b)``, the played error
+    of one segment). ``rules`` (:class:`.constraints.Rules`): forced rows and the least spacing
+    every method holds, per-frame budgets (defined for the budget ``budget_cm``, scaled to a
+    tighter ``max_error_cm``).
     """
     n = heads_cm.shape[0]
+    rules = rules or constraints.Rules(reduce.forced_rows(None, n))
+    m = rules.min_spacing
     if method == "exact":
         if max_error_cm is None:
             raise ValueError("the exact optimum answers an error budget, not a key count")
+        scale = max_error_cm / (budget_cm or max_error_cm)
         # the library's keys for a few budgets of its own rebuild, each repaired where Blender's
         # way of playing is over: Bezier keys play closer than linear ones, so looser linear
         # budgets are tried for them; the fewest keys win
-        candidates = [exact(factor * max_error_cm) for factor in (EXACT_FACTORS_BEZIER if bezier
-                                                                   else EXACT_FACTORS_LINEAR)]
+        candidates = [exact(factor * max_error_cm, rules=rules, frame_scale=factor * scale)
+                      for factor in (EXACT_FACTORS_BEZIER if bezier else EXACT_FACTORS_LINEAR)]
         if bezier:  # the library's cubic optimum: the same tangent fit, in its own channels
-            candidates.append(exact(max_error_cm, cubic=True))
+            candidates.append(exact(max_error_cm, cubic=True, rules=rules, frame_scale=scale))
         best = None
         for keys in candidates:
             if keys is None:
                 continue
-            keys = reduce.repair(keys, max_error_cm, segment_cm)
+            keys = reduce.repair(keys, max_error_cm, segment_cm, min_spacing=m)
             if best is None or len(keys) < len(best):
                 best = keys
         return best
-    select = _candidates(method, heads_cm, joints)
+    select = _candidates(method, heads_cm, joints, rules)
     if max_error_cm is None:
         return select(n_keys)
-    return reduce.fewest_keys(select, played_cm, max_error_cm, n_max=n)
+    return reduce.fewest_keys(select, played_cm, max_error_cm, n_min=rules.forced.size,
+                              n_max=reduce.most_keys(n, rules.forced, m))
 
 
 def _values(ch: reduce.Channels, b: int, prop: str, index: int):
@@ -311,11 +342,64 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
     )
     frame_start: IntProperty(name="First frame", default=0, description="0: the action's first frame")  # type: ignore[valid-type]
     frame_end: IntProperty(name="Last frame", default=0, description="0: the action's last frame")  # type: ignore[valid-type]
+    # keys every method holds, and limits beside the budget (the library's key constraints)
+    force_frames: StringProperty(  # type: ignore[valid-type]
+        name="Forced frames", default="",
+        description="Scene frames that must be keys, comma-separated (e.g. 1,120,240)",
+    )
+    contact_keys: BoolProperty(  # type: ignore[valid-type]
+        name="Keys at contacts", default=False,
+        description="A key at every foot contact onset and release (needs keyposes in Blender's Python)",
+    )
+    apex_keys: BoolProperty(  # type: ignore[valid-type]
+        name="Keys at jump apexes", default=False,
+        description="A key at every jump apex (needs keyposes in Blender's Python)",
+    )
+    hold_keys: BoolProperty(  # type: ignore[valid-type]
+        name="Keys at holds", default=False,
+        description="Both ends of every hold (every bone still), so that it stays still "
+                    "(needs keyposes in Blender's Python)",
+    )
+    min_spacing: IntProperty(  # type: ignore[valid-type]
+        name="Least spacing", default=1, min=1, description="No two keys closer than this many frames",
+    )
+    foot_drift_cm: FloatProperty(  # type: ignore[valid-type]
+        name="Foot drift (cm)", default=0.0, min=0.0, soft_max=5.0,
+        description="With an error budget: on every frame of a contact span, that foot bone within this of the "
+                    "action, beside the budget for every bone; 0: off (needs keyposes in Blender's Python)",
+    )
+    use_floor_height: BoolProperty(  # type: ignore[valid-type]
+        name="Set the floor", default=False, description="Off: the floor is estimated from the feet",
+    )
+    floor_height_cm: FloatProperty(name="Floor height (cm)", default=0.0, description="World z of the floor, cm")  # type: ignore[valid-type]
+    contact_height_cm: FloatProperty(  # type: ignore[valid-type]
+        name="Contact height (cm)", default=5.0, min=0.001,
+        description="A foot bone lower than this above the floor (less its resting height) may be in contact",
+    )
+    contact_speed: FloatProperty(  # type: ignore[valid-type]
+        name="Contact speed (m/s)", default=0.5, min=0.001,
+        description="A foot bone locks under this horizontal speed and is released over twice it",
+    )
+    min_contact: IntProperty(name="Shortest contact", default=3, min=1, description="Frames")  # type: ignore[valid-type]
+    hold_frames: IntProperty(name="Shortest hold", default=10, min=2, description="Frames")  # type: ignore[valid-type]
 
     @classmethod
     def poll(cls, context):
         obj = context.active_object
         return obj is not None and obj.type == "ARMATURE" and obj.animation_data and obj.animation_data.action
+
+    def _rules(self, context, obj, heads, names, parents, lo) -> constraints.Rules:
+        """The constraint options on the sampled heads (armature space, Blender units)."""
+        world = heads @ np.array(obj.matrix_world)[:3, :3].T + np.array(obj.matrix_world)[:3, 3]
+        render = context.scene.render
+        return constraints.library_rules(
+            world * 100.0 * context.scene.unit_settings.scale_length, names, parents, render.fps / render.fps_base,
+            lo, forced_frames=constraints.parse_frames(self.force_frames), min_spacing=self.min_spacing,
+            contact_keys=self.contact_keys, apex_keys=self.apex_keys, hold_keys=self.hold_keys,
+            foot_drift_cm=self.foot_drift_cm or None,
+            floor_cm=self.floor_height_cm if self.use_floor_height else None,
+            contact_height_cm=self.contact_height_cm, contact_speed_m_s=self.contact_speed,
+            min_contact=self.min_contact, hold_frames=self.hold_frames)
 
     def execute(self, context):
         obj = context.active_object
@@ -327,8 +411,13 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
             self.report({"ERROR"}, f"the frame range {lo}..{hi} holds fewer than 2 frames")
             return {"CANCELLED"}
         frames = np.arange(lo, hi + 1)
+        budget = None if self.budget == "COUNT" else float(self.max_error_cm)
+        if self.foot_drift_cm and budget is None:
+            self.report({"ERROR"}, "the foot drift goes with an error budget (cm), not a key count")
+            return {"CANCELLED"}
         try:
             names, parents, rest_local, ch, heads = sample_action(context, obj, source, frames)
+            rules = self._rules(context, obj, heads, names, parents, lo)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -343,16 +432,16 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
         if joints.size == 0:
             self.report({"ERROR"}, "every bone is left out: nothing to measure")
             return {"CANCELLED"}
+        allow = None if budget is None else rules.allowance(budget, joints)
 
         def model_cm(keys):
-            return reduce.max_error_cm(heads_cm[:, joints],
-                                       reduce.played_heads(ch, rest_local, parents, keys, self.interpolation)
-                                       [:, joints] * cm)[0]
+            played = reduce.played_heads(ch, rest_local, parents, keys, self.interpolation)[:, joints] * cm
+            return reduce.excess(heads_cm[:, joints], played, budget or 1.0, allow)
 
         def segment_cm(a, b):
-            return reduce.segment_error_cm(ch, rest_local, parents, heads_cm, cm, joints, a, b, self.interpolation)
+            return reduce.segment_error_cm(ch, rest_local, parents, heads_cm, cm, joints, a, b, self.interpolation,
+                                           allowance=allow, max_error_cm=budget or 1.0)
 
-        budget = None if self.budget == "COUNT" else float(self.max_error_cm)
         try:
             exact = (library_exact(names, parents, rest_local, ch, heads_cm, cm, joints)
                      if self.method == "exact" else None)
@@ -364,10 +453,12 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
             tries += 1
             try:
                 if budget is None:
-                    keys = choose_keys(self.method, heads_cm, joints, model_cm, n_keys=min(self.n_keys, len(frames)))
+                    keys = choose_keys(self.method, heads_cm, joints, model_cm, n_keys=min(self.n_keys, len(frames)),
+                                       rules=rules)
                 else:
                     keys = choose_keys(self.method, heads_cm, joints, model_cm, max_error_cm=target, exact=exact,
-                                       segment_cm=segment_cm, bezier=self.interpolation == "BEZIER")
+                                       segment_cm=segment_cm, bezier=self.interpolation == "BEZIER", rules=rules,
+                                       budget_cm=budget)
             except ValueError as exc:
                 obj.animation_data.action = source
                 if action is not None:  # an earlier search's action, over budget: not kept
@@ -383,19 +474,33 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
                 bpy.data.actions.remove(action)
             action = write_key_action(obj, source, key_frames, keys, names, ch, f"{source.name}_keys",
                                       self.interpolation)
-            played = played_in_blender(context, obj, names, frames)
-            played_err, played_mean = reduce.max_error_cm(heads_cm[:, joints], played[:, joints] * cm)
-            if budget is None or played_err <= budget:
+            played = played_in_blender(context, obj, names, frames)[:, joints] * cm
+            played_err, played_mean = reduce.max_error_cm(heads_cm[:, joints], played)
+            played_excess = reduce.excess(heads_cm[:, joints], played, budget or 1.0, allow)
+            if budget is None or played_excess <= budget:
                 break
-            tighter = target - (played_err - budget) - 1e-4  # Blender differs from the model: ask tighter
+            tighter = target - (played_excess - budget) - 1e-4  # Blender differs from the model: ask tighter
             if tries > MAX_RETRIES or tighter <= 0:
                 bpy.data.actions.remove(action)
                 obj.animation_data.action = source
-                self.report({"ERROR"}, f"Blender plays the key poses {played_err:.3f} cm from the action, over the "
-                                       f"{budget} cm budget, after {tries} searches: nothing written")
+                over = "the foot drift or " if allow is not None and played_err <= budget else ""
+                self.report({"ERROR"}, f"Blender plays the key poses {played_err:.3f} cm from the action, over "
+                                       f"{over}the {budget} cm budget, after {tries} searches: nothing written")
                 return {"CANCELLED"}
             target = tighter
-        action["keyposes"] = {
+        action["keyposes"] = self._record(source, budget, key_frames, keys, frames, model_err, played_err,
+                                          played_mean, tries, left_out, rules, heads_cm[:, joints], played, joints)
+        feet = action["keyposes"].get("played_foot_drift_cm")
+        feet = "" if feet is None else f", planted feet within {feet:.3f} cm"
+        self.report({"INFO"}, f"{len(keys)} key poses of {len(frames)} frames: {played_err:.3f} cm max{feet} as "
+                              f"Blender plays '{action.name}'")
+        return {"FINISHED"}
+
+    def _record(self, source, budget, key_frames, keys, frames, model_err, played_err, played_mean, tries,
+                left_out, rules, original_cm, played_cm, joints) -> dict:
+        """``action["keyposes"]``: what was asked, the keys, the errors as Blender plays them, and
+        the contacts found (scene frames)."""
+        info = {
             "source_action": source.name,
             "method": self.method,
             "budget": self.budget,
@@ -409,11 +514,18 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
             "searches": tries,
             "interpolation": self.interpolation,
             "left_out": sorted(left_out),
+            "forced_frames": [int(f) + int(frames[0]) for f in rules.forced],
+            "min_spacing": rules.min_spacing,
         }
-        self.report({"INFO"}, f"{len(keys)} key poses of {len(frames)} frames: {played_err:.3f} cm max as Blender "
-                              f"plays '{action.name}'")
-        return {"FINISHED"}
-
+        if self.foot_drift_cm:
+            info["foot_drift_cm"] = float(self.foot_drift_cm)
+        if rules.frame_budgets is not None:  # the largest distance of a bone under a frame budget
+            under = np.isfinite(rules.frame_budgets[:, joints])
+            d = np.linalg.norm(played_cm - original_cm, axis=-1)
+            info["played_foot_drift_cm"] = float(d[under].max()) if under.any() else 0.0
+        if rules.contacts is not None:
+            info["contacts"] = rules.contacts
+        return info
 
 class KEYPOSES_PT_panel(bpy.types.Panel):
     bl_label = "Key poses"
@@ -431,6 +543,11 @@ class KEYPOSES_PT_panel(bpy.types.Panel):
         if info and "played_error_cm" in info:
             layout.label(text=f"{info['n_keys']} keys of {info['n_frames']} frames")
             layout.label(text=f"max error {info['played_error_cm']:.3f} cm as Blender plays it")
+            if "played_foot_drift_cm" in info:
+                layout.label(text=f"planted feet within {info['played_foot_drift_cm']:.3f} cm")
+            if "contacts" in info:
+                spans = sum(len(v) for v in info["contacts"]["contacts"].values())
+                layout.label(text=f"{spans} contact spans (action['keyposes']['contacts'])")
 
 
 _CLASSES = (KEYPOSES_OT_reduce, KEYPOSES_OT_import, KEYPOSES_PT_panel)

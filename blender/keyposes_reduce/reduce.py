@@ -54,12 +54,15 @@ __all__ = [
     "METHODS",
     "positions_features",
     "uniform_keys",
+    "forced_rows",
+    "most_keys",
     "greedy_keys",
     "OptimalLayers",
     "slerp",
     "slerp_rebuild",
     "forward_kinematics",
     "max_error_cm",
+    "excess",
     "fewest_keys",
     "unwrap_degrees",
     "euler_filter",
@@ -101,36 +104,82 @@ def positions_features(positions_cm) -> np.ndarray:
     return np.concatenate([(p[:, 1:, :] - root).reshape(p.shape[0], -1), root[:, 0, :]], axis=1)
 
 
-def uniform_keys(n_frames: int, n_keys: int) -> np.ndarray:
-    """``round(i (n_frames - 1) / (n_keys - 1))``, halves up, as the library's ``uniform``."""
+def uniform_keys(n_frames: int, n_keys: int, *, min_spacing: int = 1, forced=None) -> np.ndarray:
+    """``round(i (n_frames - 1) / (n_keys - 1))``, halves up, as the library's ``uniform``.
+
+    With ``forced`` rows (the first and last are added), the keys beside them go one at a time
+    to the stretch between forced rows whose gaps are then the longest (ties: the earliest),
+    and are spaced evenly in each stretch, so the longest gap is as short as it can be; without
+    forced rows that is the formula above. A ``ValueError`` when ``n_keys`` cannot hold the
+    forced rows or when a gap would be shorter than ``min_spacing`` frames.
+    """
     n_keys = _check(n_keys, n_frames)
-    i = np.arange(n_keys, dtype=np.float64)
-    return np.floor(i * (n_frames - 1) / (n_keys - 1) + 0.5).astype(np.int64)
+    f = forced_rows(forced, n_frames)
+    if n_keys < f.size:
+        raise ValueError(f"{n_keys} keys cannot hold the {f.size} forced keys (the first and last frame included)")
+    lengths = np.diff(f).astype(np.float64)
+    inner = np.zeros(lengths.size, dtype=np.int64)
+    for _ in range(n_keys - f.size):
+        inner[int(np.argmax(lengths / (inner + 1)))] += 1
+    if np.any(np.floor(lengths / (inner + 1)) < min_spacing):  # each gap is the floor or the ceiling
+        raise ValueError(f"{n_keys} keys at least {min_spacing} frames apart do not fit in {n_frames} frames "
+                         f"with {f.size} forced keys")
+    keys = [int(f[0])]
+    for a, length, c in zip(f[:-1], lengths, inner, strict=True):
+        i = np.arange(1, c + 2, dtype=np.float64)
+        keys.extend(int(a) + np.floor(i * length / (c + 1) + 0.5).astype(np.int64))
+    return np.array(keys, dtype=np.int64)
 
 
-def greedy_keys(X, n_keys: int) -> np.ndarray:
-    """Split the segment whose worst frame is farthest from the chord, at that frame."""
+def forced_rows(forced, n_frames: int) -> np.ndarray:
+    """Sorted unique rows that must be keys, the first and last row added (int64)."""
+    rows = np.asarray([] if forced is None else forced, dtype=np.int64).reshape(-1)
+    if rows.size and (rows.min() < 0 or rows.max() > n_frames - 1):
+        raise ValueError(f"a forced key is outside the {n_frames} frames")
+    return np.union1d(rows, [0, n_frames - 1]).astype(np.int64)
+
+
+def most_keys(n_frames: int, forced=None, min_spacing: int = 1) -> int:
+    """The largest key count that holds the forced rows with no two keys closer than
+    ``min_spacing`` frames."""
+    f = forced_rows(forced, n_frames)
+    return int(1 + sum(int(d) // int(min_spacing) for d in np.diff(f)))
+
+
+def greedy_keys(X, n_keys: int, *, min_spacing: int = 1, forced=None) -> np.ndarray:
+    """Split the segment whose worst frame is farthest from the chord, at that frame.
+
+    Starts from the ``forced`` rows (the first and last added); a segment is split only at a
+    frame at least ``min_spacing`` from both its ends (the worst such frame). A ``ValueError``
+    when no segment can be split before ``n_keys`` is reached.
+    """
     X = np.asarray(X, dtype=np.float64)
     n = X.shape[0]
     n_keys = _check(n_keys, n)
+    m = int(min_spacing)
+    keys = [int(k) for k in forced_rows(forced, n)]
+    if n_keys < len(keys):
+        raise ValueError(f"{n_keys} keys cannot hold the {len(keys)} forced keys (the first and last frame included)")
 
     def worst(i, j):
-        a = (np.arange(i + 1, j) - i)[:, None] / (j - i)
-        err = X[i + 1:j] - (1.0 - a) * X[i] - a * X[j]
+        a = (np.arange(i + m, j - m + 1) - i)[:, None] / (j - i)
+        err = X[i + m:j - m + 1] - (1.0 - a) * X[i] - a * X[j]
         e = np.einsum("ij,ij->i", err, err)
         t = int(np.argmax(e))
-        return float(e[t]), i + 1 + t
+        return float(e[t]), i + m + t
 
-    keys = [0, n - 1]
     heap: list = []
 
     def push(i, j):
-        if j - i >= 2:
+        if j - i >= max(2, 2 * m):
             e, t = worst(i, j)
             heapq.heappush(heap, (-e, i, j, t))
 
-    push(0, n - 1)
+    for i, j in zip(keys[:-1], keys[1:], strict=True):
+        push(i, j)
     while len(keys) < n_keys:
+        if not heap:
+            raise ValueError(f"{n_keys} keys at least {m} frames apart do not fit in {n} frames")
         _, i, j, t = heapq.heappop(heap)
         keys.append(t)
         push(i, t)
@@ -150,9 +199,14 @@ class OptimalLayers:
     max_segment : int, optional
         Longest segment (frames between two keys) allowed; every segment by default, which is
         exact. A shorter limit bounds the work at O(K N max_segment).
+    min_spacing : int
+        Shortest segment allowed (no two keys closer); still exact over the key sets that keep it.
+    forced : array_like of int, optional
+        Rows every key set holds: a segment with a forced row strictly inside costs infinity,
+        so the optimum is exact over the key sets holding them.
     """
 
-    def __init__(self, X, max_segment: int | None = None):
+    def __init__(self, X, max_segment: int | None = None, *, min_spacing: int = 1, forced=None):
         X = np.asarray(X, dtype=np.float64)
         X = X - X.mean(axis=0)  # centred: the prefix sums below then lose less to cancellation
         n = X.shape[0]
@@ -161,6 +215,16 @@ class OptimalLayers:
         self.n = n
         self.L = n - 1 if max_segment is None else int(max(1, min(max_segment, n - 1)))
         self.cost = self._costs(X, self.L)  # (n, L + 1): cost[j, l] of the segment (j - l, j)
+        self.cost[:, 1:min(int(min_spacing), self.L + 1)] = np.inf
+        inside = np.zeros(n + 1, dtype=np.int64)  # inside[k]: forced rows below k, 0 and n-1 aside
+        f = forced_rows(forced, n)[1:-1]
+        np.add.at(inside, f + 1, 1)
+        inside = np.cumsum(inside)
+        j = np.arange(n)[:, None]
+        i = j - np.arange(self.L + 1)[None, :]
+        crosses = (i >= 0) & (inside[j] - inside[np.clip(i + 1, 0, n)] > 0)
+        self.cost[crosses] = np.inf
+        self.n_forced, self.min_spacing = f.size + 2, int(min_spacing)
         best = np.full(n, np.inf)
         best[0] = 0.0
         self.best = [np.full(n, np.inf), best]  # best[k][j]: k keys, the last at j
@@ -210,8 +274,12 @@ class OptimalLayers:
         """The optimal ``n_keys`` keys, sorted int64."""
         n_keys = _check(n_keys, self.n)
         self._grow(n_keys)
+        if n_keys < self.n_forced:
+            raise ValueError(f"{n_keys} keys cannot hold the {self.n_forced} forced keys (the first and last frame "
+                             f"included)")
         if not np.isfinite(self.best[n_keys][self.n - 1]):
-            raise ValueError(f"{n_keys} keys cannot cover {self.n} frames with segments of at most {self.L} frames")
+            raise ValueError(f"{n_keys} keys cannot cover {self.n} frames with segments of {self.min_spacing} to "
+                             f"{self.L} frames between the forced keys")
         out = np.empty(n_keys, dtype=np.int64)
         jj = self.n - 1
         for k in range(n_keys, 0, -1):
@@ -318,6 +386,22 @@ def max_error_cm(original_cm, rebuilt_cm, joints=None) -> tuple[float, float]:
     if joints is not None:
         d = d[:, joints]
     return float(d.max()), float(d.mean())
+
+
+def excess(original_cm, played_cm, max_error_cm: float, allowance=None) -> float:
+    """The largest error in budget units: ``max d`` (cm) without per-frame budgets, else
+    ``max(d / allowance) * E``; within the budget exactly when it is at most ``E``.
+
+    Parameters
+    ----------
+    original_cm, played_cm : ndarray of shape (n_frames, n_joints, 3)
+    allowance : ndarray of shape (n_frames, n_joints), optional
+        From :meth:`.constraints.Rules.allowance` (the same frames).
+    """
+    d = np.linalg.norm(np.asarray(played_cm) - np.asarray(original_cm), axis=-1)
+    if allowance is None:
+        return float(d.max())
+    return float((d / allowance).max() * max_error_cm)
 
 
 def fewest_keys(select_by_count, error_of_keys, max_error: float, *, n_max: int, n_min: int = 2):
@@ -591,18 +675,19 @@ def played_heads(ch: Channels, rest_local, parents, keys, interpolation: str = "
 
 
 def segment_error_cm(ch: Channels, rest_local, parents, heads_cm, cm, joints, a: int, b: int,
-                     interpolation: str = "LINEAR") -> float:
+                     interpolation: str = "LINEAR", *, allowance=None, max_error_cm: float = 1.0) -> float:
     """The largest joint error (cm) Blender plays between keys ``a < b`` (rows), those two keys
     alone: a segment's frames depend on its two key values (and, for Bezier, on the tangents
-    fitted to the frames inside it) only."""
+    fitted to the frames inside it) only. With ``allowance`` (shape (n_frames, n_joints), every
+    frame) the :func:`excess` over ``max_error_cm`` instead."""
     if b - a < 2:
         return 0.0
     played = played_heads(ch.span(a, b), rest_local, parents, [0, b - a], interpolation)
-    d = np.linalg.norm(played[:, joints] * cm - heads_cm[a:b + 1, joints], axis=-1)
-    return float(d.max())
+    return excess(heads_cm[a:b + 1, joints], played[:, joints] * cm, max_error_cm,
+                  None if allowance is None else allowance[a:b + 1])
 
 
-def repair(keys, max_error_cm: float, segment_error, *, exhaustive: int = 48) -> np.ndarray:
+def repair(keys, max_error_cm: float, segment_error, *, exhaustive: int = 48, min_spacing: int = 1) -> np.ndarray:
     """Keys added only inside the segments whose played error is over the budget.
 
     Each such segment ``(i, j)`` gets the fewest keys inside it that bring every part within
@@ -617,23 +702,31 @@ def repair(keys, max_error_cm: float, segment_error, *, exhaustive: int = 48) ->
         Sorted rows, first 0 and last n_frames - 1.
     segment_error : callable (a, b) -> float
         The played error of the segment between keys ``a < b`` (:func:`segment_error_cm`).
+    min_spacing : int
+        Keys added are at least this many frames from every other key (the search keeps only
+        sub-segments this long; a long segment is split at its middle only when both halves are
+        at least twice this long).
     """
     keys = [int(k) for k in keys]
+    m = int(min_spacing)
+    exhaustive = max(int(exhaustive), 4 * m)
     out = [keys[0]]
 
     def fix(i, j):
         if segment_error(i, j) <= max_error_cm:
             return [j]
         if j - i > exhaustive:
-            m = (i + j) // 2
-            return fix(i, m) + fix(m, j)
+            mid = (i + j) // 2
+            return fix(i, mid) + fix(mid, j)
         # breadth-first search: level[f] = fewest segments from i to f
         parent = {i: None}
         frontier = [i]
         while j not in parent:
             nxt = []
             for a in frontier:
-                for b in range(j, a, -1):
+                for b in range(j, a + m - 1, -1):
+                    if b != j and j - b < m:
+                        continue
                     if b not in parent and segment_error(a, b) <= max_error_cm:
                         parent[b] = a
                         nxt.append(b)

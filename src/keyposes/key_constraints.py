@@ -26,7 +26,7 @@ from keyposes.budget import FrameBudget
 from keyposes.clip import Clip
 from keyposes.errors import FormatError, SettingsError
 
-__all__ = ["FrameBudget", "KeyConstraints", "Resolved", "keys_from_record", "parse_frames", "resolve"]
+__all__ = ["FrameBudget", "KeyConstraints", "Resolved", "keys_from_record", "parse_frames", "resolve", "resolve_found"]
 
 
 def _flag(name: str) -> str:
@@ -192,19 +192,43 @@ def resolve(
     frame_budgets: Sequence[FrameBudget] = (),
     contacts: _contacts.Contacts | None = None,
 ) -> Resolved:
-    """The rows the constraints force on ``clip``, its per-frame budgets, and its contacts.
+    """The rows the constraints force on ``clip``, its per-frame budgets, and its contacts
+    (:func:`resolve_found` with the clip's contacts, found here unless given)."""
+    found = contacts if contacts is not None else _contacts.clip_contacts(clip, **constraints.contact_options())
+    return resolve_found(
+        constraints,
+        found,
+        n_frames=clip.n_frames,
+        start=clip.start,
+        joint_names=clip.joint_names,
+        frame_budgets=frame_budgets,
+    )
+
+
+def resolve_found(
+    constraints: KeyConstraints,
+    found: _contacts.Contacts,
+    *,
+    n_frames: int,
+    start: int,
+    joint_names: Sequence[str],
+    frame_budgets: Sequence[FrameBudget] = (),
+    numbering: str = "file frames",
+) -> Resolved:
+    """:func:`resolve` on any frames: ``n_frames`` rows numbered from ``start`` (the file's
+    numbering; the Blender add-on passes scene frames and ``numbering="frames"``), the contacts
+    already found on them.
 
     Raises ``SettingsError`` for a forced key or a frame budget outside the frames used, an
     unknown joint, or forced keys closer than ``min_spacing``."""
     c = constraints
-    n = clip.n_frames
-    found = contacts if contacts is not None else _contacts.clip_contacts(clip, **c.contact_options())
-    first, last = clip.start, clip.start + n - 1
+    n = int(n_frames)
+    first, last = start, start + n - 1
     rows: set[int] = {0, n - 1}
     for k in c.force_keys:
         if not first <= k <= last:
-            raise SettingsError(f"forced key {k} is outside the file frames used ({first}-{last})")
-        rows.add(k - clip.start)
+            raise SettingsError(f"forced key {k} is outside the {numbering} used ({first}-{last})")
+        rows.add(k - start)
     if c.contact_keys:
         rows.update(int(r) for r in found.events())
     if c.apex_keys:
@@ -217,26 +241,21 @@ def resolve(
         g = int(np.argmin(gaps))
         if gaps[g] < c.min_spacing:
             raise SettingsError(
-                f"the forced keys {forced[g] + clip.start} and {forced[g + 1] + clip.start} are "
+                f"the forced keys {forced[g] + start} and {forced[g + 1] + start} are "
                 f"closer than --min-spacing {c.min_spacing} frames"
             )
     budgets: list[tuple[NDArray[np.int64], int, int, float]] = []
-    index = {name: j for j, name in enumerate(clip.joint_names)}
+    index = {name: j for j, name in enumerate(joint_names)}
     for fb in frame_budgets:
         if fb.first < first or fb.last > last:
             raise SettingsError(
-                f"a frame budget on frames {fb.first}-{fb.last} is outside the file frames used ({first}-{last})"
+                f"a frame budget on frames {fb.first}-{fb.last} is outside the {numbering} used ({first}-{last})"
             )
         unknown = [j for j in fb.joints if j not in index]
         if unknown:
             raise SettingsError(f"a frame budget names joint(s) the clip does not have: {', '.join(unknown)}")
         budgets.append(
-            (
-                np.array([index[j] for j in fb.joints], dtype=np.int64),
-                fb.first - clip.start,
-                fb.last - clip.start,
-                fb.cm,
-            )
+            (np.array([index[j] for j in fb.joints], dtype=np.int64), fb.first - start, fb.last - start, fb.cm)
         )
     if c.foot_drift is not None:
         for i, j in enumerate(found.joints):

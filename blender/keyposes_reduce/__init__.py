@@ -4,7 +4,7 @@ Samples the active armature's action at every frame, makes the rotation channels
 (the library's Euler filter and quaternion sign continuity), picks key poses, and writes a
 *new* action holding only those poses, every animated channel keyed at the same frames, linear
 or Bezier. The budget is met where the keys are played: the keys are chosen on an exact NumPy
-model of what Blender plays (:func:`.reduce.played_heads`: nlerp for quaternion curves, Euler
+model of what Blender plays (:func:`.played.played_heads`: nlerp for quaternion curves, Euler
 blending for Euler curves, the Bezier handles written), and the new action is then evaluated
 by Blender at every frame; where that is over the budget the search is run again with a
 tighter one, and the operator never reports success over budget. The result is stored on the
@@ -23,7 +23,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from . import constraints, keyfile, reduce
+from . import constraints, keyfile, played, reduce
 from .import_keys import KEYPOSES_OT_import, menu_import
 
 _METHOD_ITEMS = [
@@ -81,7 +81,7 @@ def sample_action(context, obj, source, frames):
     names : list of str
     parents : ndarray of shape (n_bones,)
     rest_local : ndarray of shape (n_bones, 4, 4)
-    channels : reduce.Channels
+    channels : played.Channels
     heads : ndarray of shape (n_frames, n_bones, 3)
         Armature space, Blender units.
     """
@@ -111,7 +111,7 @@ def sample_action(context, obj, source, frames):
             loc[f, b] = tuple(pb.location)
             scl[f, b] = tuple(pb.scale)
             heads[f, b] = tuple(pb.head)
-    channels = reduce.Channels(modes, loc, scl, quat, eul, full)
+    channels = played.Channels(modes, loc, scl, quat, eul, full)
     return names, parents, rest_local, channels, heads
 
 
@@ -134,7 +134,7 @@ def _candidates(method, heads_cm, joints, rules: constraints.Rules):
     raise ValueError(f"unknown method {method!r}; choose one of {', '.join(reduce.METHODS)}")
 
 
-def library_exact(names, parents, rest_local, ch: reduce.Channels, heads_cm, cm, joints):
+def library_exact(names, parents, rest_local, ch: played.Channels, heads_cm, cm, joints):
     """A function ``(budget, cubic=False, rules=None, frame_scale=1.0) -> keys``: the keyposes
     library's exact cm optimum on these bones (``cubic``: its fewest cubic keys, None where the
     library has no cubic optimum), holding the forced rows and spacing of ``rules`` and within
@@ -227,7 +227,7 @@ def choose_keys(method, heads_cm, joints, played_cm, *, n_keys=None, max_error_c
     """Keys (rows) by ``method``: a count, or the fewest whose played error is within a cm budget.
 
     ``played_cm(keys)`` is the error as Blender plays the keys (the model; with per-frame
-    budgets, :func:`.reduce.excess`). For ``exact`` the library's optimum for its own rebuild is
+    budgets, :func:`.played.excess`). For ``exact`` the library's optimum for its own rebuild is
     taken and, where Blender's way of playing a segment is over the budget, keys are added
     inside that segment only (:func:`.reduce.repair` with ``segment_cm(a, b)``, the played error
     of one segment). ``rules`` (:class:`.constraints.Rules`): forced rows and the least spacing
@@ -263,7 +263,7 @@ def choose_keys(method, heads_cm, joints, played_cm, *, n_keys=None, max_error_c
                               n_max=reduce.most_keys(n, rules.forced, m))
 
 
-def _values(ch: reduce.Channels, b: int, prop: str, index: int):
+def _values(ch: played.Channels, b: int, prop: str, index: int):
     return {"location": ch.locations, "scale": ch.scales, "rotation_quaternion": ch.quaternions,
             "rotation_euler": ch.eulers}[prop][:, b, index]
 
@@ -292,7 +292,7 @@ def write_key_action(obj, source, frames, rows, names, ch, name, interpolation):
             for k in new.keyframe_points:
                 k.interpolation = "LINEAR"
         else:
-            a, b = reduce.fit_tangents(rows, series[:, None])
+            a, b = played.fit_tangents(rows, series[:, None])
             left, right = keyfile.bezier_handles(frames, values, a[:, 0], b[:, 0])
             for k, hl, hr in zip(new.keyframe_points, left, right, strict=True):
                 k.interpolation = "BEZIER"
@@ -435,11 +435,11 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
         allow = None if budget is None else rules.allowance(budget, joints)
 
         def model_cm(keys):
-            played = reduce.played_heads(ch, rest_local, parents, keys, self.interpolation)[:, joints] * cm
-            return reduce.excess(heads_cm[:, joints], played, budget or 1.0, allow)
+            heads_played = played.played_heads(ch, rest_local, parents, keys, self.interpolation)[:, joints] * cm
+            return played.excess(heads_cm[:, joints], heads_played, budget or 1.0, allow)
 
         def segment_cm(a, b):
-            return reduce.segment_error_cm(ch, rest_local, parents, heads_cm, cm, joints, a, b, self.interpolation,
+            return played.segment_error_cm(ch, rest_local, parents, heads_cm, cm, joints, a, b, self.interpolation,
                                            allowance=allow, max_error_cm=budget or 1.0)
 
         try:
@@ -474,9 +474,9 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
                 bpy.data.actions.remove(action)
             action = write_key_action(obj, source, key_frames, keys, names, ch, f"{source.name}_keys",
                                       self.interpolation)
-            played = played_in_blender(context, obj, names, frames)[:, joints] * cm
-            played_err, played_mean = reduce.max_error_cm(heads_cm[:, joints], played)
-            played_excess = reduce.excess(heads_cm[:, joints], played, budget or 1.0, allow)
+            in_blender = played_in_blender(context, obj, names, frames)[:, joints] * cm
+            played_err, played_mean = played.max_error_cm(heads_cm[:, joints], in_blender)
+            played_excess = played.excess(heads_cm[:, joints], in_blender, budget or 1.0, allow)
             if budget is None or played_excess <= budget:
                 break
             tighter = target - (played_excess - budget) - 1e-4  # Blender differs from the model: ask tighter
@@ -489,7 +489,7 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
                 return {"CANCELLED"}
             target = tighter
         action["keyposes"] = self._record(source, budget, key_frames, keys, frames, model_err, played_err,
-                                          played_mean, tries, left_out, rules, heads_cm[:, joints], played, joints)
+                                          played_mean, tries, left_out, rules, heads_cm[:, joints], in_blender, joints)
         feet = action["keyposes"].get("played_foot_drift_cm")
         feet = "" if feet is None else f", planted feet within {feet:.3f} cm"
         self.report({"INFO"}, f"{len(keys)} key poses of {len(frames)} frames: {played_err:.3f} cm max{feet} as "

@@ -11,7 +11,7 @@
   and the per-frame budgets), so they need keyposes in Blender's Python, as ``exact`` does: one
   detector, the library's, rather than a second copy of its thresholds and hysteresis.
 
-The per-frame budgets enter every method through one measure, :func:`.reduce.excess`: the largest of
+The per-frame budgets enter every method through one measure, :func:`.played.excess`: the largest of
 ``d_tk / a_tk`` times the budget ``E``, where ``a_tk`` is ``E`` lowered to the foot drift on
 the frames of a contact span. It is at most ``E`` exactly when every joint is within its
 budget on every frame, and it is the plain largest error (cm) without per-frame budgets, so

@@ -1,5 +1,5 @@
-"""The add-on's key constraints without Blender (``reduce.py`` and ``constraints.py`` import no
-bpy): forced rows and the least spacing in each method, checked by brute force, and the
+"""The add-on's key constraints without Blender (``reduce.py``, ``played.py`` and ``constraints.py``
+import no bpy): forced rows and the least spacing in each method, checked by brute force, and the
 library's contacts and per-frame budgets as the add-on asks for them."""
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ _pkg = types.ModuleType("kp_addon")
 _pkg.__path__ = [str(REPO / "blender" / "keyposes_reduce")]
 sys.modules.setdefault("kp_addon", _pkg)
 reduce = importlib.import_module("kp_addon.reduce")
+played = importlib.import_module("kp_addon.played")
 constraints = importlib.import_module("kp_addon.constraints")
 
 
@@ -102,12 +103,12 @@ def test_excess_is_the_budget_test():
     rng = np.random.default_rng(5)
     a, b = rng.normal(size=(2, 30, 4, 3))
     d = np.linalg.norm(b - a, axis=-1)
-    assert reduce.excess(a, b, 2.0) == pytest.approx(d.max())
+    assert played.excess(a, b, 2.0) == pytest.approx(d.max())
     allow = np.full(d.shape, 10.0)
     allow[5:9, 1] = 0.5
     within = bool(np.all(d <= allow))
-    assert (reduce.excess(a, b, 10.0, allow) <= 10.0) == within
-    assert reduce.excess(a, b, 10.0, allow) == pytest.approx((d / allow).max() * 10.0)
+    assert (played.excess(a, b, 10.0, allow) <= 10.0) == within
+    assert played.excess(a, b, 10.0, allow) == pytest.approx((d / allow).max() * 10.0)
 
 
 def test_forced_frame_messages():

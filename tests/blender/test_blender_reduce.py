@@ -15,9 +15,16 @@ from keyposes.selection.greedy import greedy_keys
 from keyposes.selection.optimal.channels import optimal_path
 from keyposes.selection.uniform import uniform_keys
 
-_spec = importlib.util.spec_from_file_location("kp_reduce", REPO / "blender" / "keyposes_reduce" / "reduce.py")
-reduce = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(reduce)
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(f"kp_{name}", REPO / "blender" / "keyposes_reduce" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+reduce, played = _load("reduce"), _load("played")
 
 
 @pytest.fixture(scope="module")
@@ -61,9 +68,9 @@ def test_rebuild_is_keyposes_slerp_rebuild(sample_bvh):
     kp = key_poses(motion, np.arange(1, motion.n_frames))
     # the library's local rotations and translations as bone channels with identity rest rotations
     rest = np.tile(np.eye(4), (len(kp.names), 1, 1))
-    q = reduce.slerp_rebuild(kp.frame_rotations, keys, "rotation")
-    t = reduce.slerp_rebuild(kp.frame_translations, keys, "linear")
-    ours = reduce.forward_kinematics(rest, kp.parents, q, t) * 100.0
+    q = played.slerp_rebuild(kp.frame_rotations, keys, "rotation")
+    t = played.slerp_rebuild(kp.frame_translations, keys, "linear")
+    ours = played.forward_kinematics(rest, kp.parents, q, t) * 100.0
     np.testing.assert_allclose(ours, rebuilt_positions(clip, keys, mode="slerp"), atol=1e-6)
 
 

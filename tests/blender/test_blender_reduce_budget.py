@@ -115,7 +115,7 @@ def test_never_reports_success_over_budget(blender_addon, sample_bvh, monkeypatc
     constraint or driver the model cannot see would) must not end in success over the budget:
     Blender's evaluation catches it, the tighter searches run, and nothing is written."""
     _, obj, source = _import(sample_bvh, "QUATERNION")
-    module = next(m for name, m in sys.modules.items() if name.endswith("keyposes_reduce.reduce"))
+    module = next(m for name, m in sys.modules.items() if name.endswith("keyposes_reduce.played"))
     real = module.played_heads
 
     def blind(ch, rest_local, parents, keys, interpolation="LINEAR"):

@@ -725,3 +725,18 @@ def chain_motion(
     v[:, 6:9] = [0, 10, 0] + np.cumsum(rng.normal(0, 0.5, (n, 3)), axis=0)
     v[:, 9:15] = np.cumsum(rng.normal(0, limb_deg, (n, 6)), axis=0)
     return Motion(values=v, frame_time=1 / 30, skeleton=sk, cm_per_unit=2.0)
+
+
+def addon_module(name: str):
+    """``blender/keyposes_reduce/<name>.py`` of the Blender add-on, imported as a module of the
+    package ``kp_addon`` without running the package's ``__init__`` (which needs bpy): the
+    add-on's NumPy modules (``reduce``, ``played``, ``constraints``, ``keyfile``) import no bpy."""
+    import importlib
+    import sys
+    import types
+
+    if "kp_addon" not in sys.modules:
+        package = types.ModuleType("kp_addon")
+        package.__path__ = [str(Path(__file__).resolve().parents[1] / "blender" / "keyposes_reduce")]
+        sys.modules["kp_addon"] = package
+    return importlib.import_module(f"kp_addon.{name}")

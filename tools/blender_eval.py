@@ -36,6 +36,7 @@ __all__ = [
     "import_gltf",
     "import_usd",
     "import_fbx",
+    "import_bvh",
     "fbx_key_frames",
     "action_fcurves",
     "armature",
@@ -88,6 +89,32 @@ def import_fbx(path):
     if bpy.ops.import_scene.fbx(filepath=str(path)) != {"FINISHED"}:
         raise RuntimeError(f"Blender's FBX importer did not read {path}")
     return bpy.context.scene
+
+
+def import_bvh(path, mode: str = "QUATERNION"):
+    """Blender's own BVH import of ``path`` into a new scene (the preferences, and an enabled
+    extension, stay), in metres (the BVH units times keyposes' detected unit), with
+    ``rotate_mode`` ``mode`` and the file's rate and length.
+
+    Returns
+    -------
+    motion : keyposes.Motion
+        The file as keyposes reads it.
+    obj : bpy.types.Object
+        The armature.
+    action : bpy.types.Action
+        Its action (BVH frame ``f`` is Blender frame ``f + 1``).
+    """
+    import bpy
+
+    import keyposes
+
+    motion = keyposes.read(path)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=motion.cm_per_unit / 100.0, rotate_mode=mode,
+                            update_scene_fps=True, update_scene_duration=True)
+    obj = bpy.context.active_object
+    return motion, obj, obj.animation_data.action
 
 
 def fbx_key_frames(scene, seconds) -> np.ndarray:

@@ -4,25 +4,17 @@ library's contacts and per-frame budgets as the add-on asks for them."""
 
 from __future__ import annotations
 
-import importlib
 import itertools
-import sys
-import types
 
 import numpy as np
 import pytest
-from conftest import REPO
 
 from keyposes.contacts import detect_contacts, runs
 from keyposes.motion import Skeleton
 
-# the add-on's package without its __init__ (which needs bpy)
-_pkg = types.ModuleType("kp_addon")
-_pkg.__path__ = [str(REPO / "blender" / "keyposes_reduce")]
-sys.modules.setdefault("kp_addon", _pkg)
-reduce = importlib.import_module("kp_addon.reduce")
-played = importlib.import_module("kp_addon.played")
-constraints = importlib.import_module("kp_addon.constraints")
+from builders import addon_module
+
+reduce, played, constraints = (addon_module(name) for name in ("reduce", "played", "constraints"))
 
 
 def _sse(X, keys):
@@ -166,3 +158,11 @@ def test_library_rules_contacts_and_foot_drift():
     np.testing.assert_array_equal(rules.allowance(2.0, [3, 4]), np.minimum(B[:, [3, 4]], 2.0))
     plain = constraints.library_rules(P, names, parents, fps, 101)
     assert plain.frame_budgets is None and plain.contacts is None and plain.forced.tolist() == [0, 239]
+
+
+def test_library_rules_hold_keys():
+    """The walker stands still on frames 0-80 and 160-239: both ends of each hold are forced."""
+    P, names, parents, fps = _walker()
+    rules = constraints.library_rules(P, names, parents, fps, 1, hold_keys=True)
+    assert rules.contacts["holds"] == [[1, 81], [161, 240]]  # scene frames
+    assert rules.forced.tolist() == [0, 80, 160, 239] and rules.frame_budgets is None

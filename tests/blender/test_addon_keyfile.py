@@ -2,22 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-
 import numpy as np
 import pytest
-from conftest import REPO
 
 import keyposes
 from keyposes.exporters import export
 from keyposes.exporters._pose import key_poses
 from keyposes.exporters._tangents import evaluate_cubic, fit_tangents
 
-_spec = importlib.util.spec_from_file_location("kp_keyfile", REPO / "blender" / "keyposes_reduce" / "keyfile.py")
-keyfile = importlib.util.module_from_spec(_spec)
-sys.modules["kp_keyfile"] = keyfile  # dataclasses look their module up
-_spec.loader.exec_module(keyfile)
+from builders import addon_module
+
+keyfile = addon_module("keyfile")
 
 KEYS = np.array([1, 23, 40, 81, 150, 343])
 

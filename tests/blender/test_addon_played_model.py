@@ -3,25 +3,15 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
-from conftest import REPO
 
 from keyposes.exporters._tangents import evaluate_cubic, fit_tangents
 from keyposes.rotations import euler_filter, euler_to_quat, make_continuous, quat_to_matrix, unwrap_degrees
 
+from builders import addon_module
 
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(f"kp_{name}_model", REPO / "blender" / "keyposes_reduce" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-reduce, played = _load("reduce"), _load("played")
+reduce, played = addon_module("reduce"), addon_module("played")
 
 
 def _wrapped_angles(rng, n=300):
@@ -109,7 +99,7 @@ def test_played_heads_is_nlerp_and_euler_blends():
     loc = (1 - s) * ch.locations[keys[seg], 0] + s * ch.locations[keys[seg + 1], 0]
     R0 = played._quat_matrix(q / np.linalg.norm(q, axis=-1, keepdims=True))
     R1 = played.euler_matrices(e[:, 1], "XYZ")
-    R2 = played.euler_matrices(e[:, 2], "ZXY")
+    # bone 2's own rotation (ZXY) moves no head: the heads of a chain are its parents' doing
     y = np.array([0.0, 1.0, 0.0])
     p1 = loc + np.einsum("fij,j->fi", R0, y)
     p2 = p1 + np.einsum("fij,j->fi", R0 @ R1, y)

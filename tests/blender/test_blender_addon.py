@@ -18,7 +18,6 @@ sys.path.insert(0, str(REPO / "tools"))
 
 import blender_eval as be  # noqa: E402
 
-import keyposes  # noqa: E402
 from keyposes import Budget, Settings, extract, inputs_for, make_clip, select  # noqa: E402
 from keyposes.evaluation import error_of_keys  # noqa: E402
 from keyposes.selection.fewest import fewest_keys  # noqa: E402
@@ -35,12 +34,7 @@ def addon(blender_addon):
 @pytest.fixture()
 def armature(addon):
     """CMU 02_01 imported in metres (BVH units times keyposes' detected unit), quaternion rotations."""
-    motion = keyposes.read(CLIP)
-    bpy.ops.wm.read_homefile(use_empty=True)  # a new scene; the preferences (and the add-on) stay
-    bpy.ops.import_anim.bvh(filepath=str(CLIP), global_scale=motion.cm_per_unit / 100.0, rotate_mode="QUATERNION",
-                            update_scene_fps=True, update_scene_duration=True)
-    obj = bpy.context.active_object
-    return motion, obj, obj.animation_data.action
+    return be.import_bvh(CLIP, "QUATERNION")
 
 
 def _run(obj, source, **options):

@@ -17,8 +17,10 @@ from conftest import REPO
 
 bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
+sys.path.insert(0, str(REPO / "tools"))
 
-import keyposes  # noqa: E402
+import blender_eval as be  # noqa: E402
+
 from keyposes import Budget, Settings, extract, make_clip  # noqa: E402
 from keyposes.contacts import clip_contacts  # noqa: E402
 from keyposes.key_constraints import KeyConstraints  # noqa: E402
@@ -28,12 +30,7 @@ FIRST = 2  # Blender frame of the clip's first row
 
 
 def _import(mode):
-    motion = keyposes.read(CLIP)
-    bpy.ops.wm.read_homefile(use_empty=True)
-    bpy.ops.import_anim.bvh(filepath=str(CLIP), global_scale=motion.cm_per_unit / 100.0, rotate_mode=mode,
-                            update_scene_fps=True, update_scene_duration=True)
-    obj = bpy.context.active_object
-    return motion, obj, obj.animation_data.action
+    return be.import_bvh(CLIP, mode)
 
 
 @pytest.fixture()

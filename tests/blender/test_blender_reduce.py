@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
-from conftest import REPO
 
 import keyposes
 from keyposes.exporters._pose import key_poses
@@ -15,16 +12,9 @@ from keyposes.selection.greedy import greedy_keys
 from keyposes.selection.optimal.channels import optimal_path
 from keyposes.selection.uniform import uniform_keys
 
+from builders import addon_module
 
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(f"kp_{name}", REPO / "blender" / "keyposes_reduce" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-reduce, played = _load("reduce"), _load("played")
+reduce, played = addon_module("reduce"), addon_module("played")
 
 
 @pytest.fixture(scope="module")

@@ -19,17 +19,11 @@ sys.path.insert(0, str(REPO / "tools"))
 
 import blender_eval as be  # noqa: E402
 
-import keyposes  # noqa: E402
 from keyposes import Budget, Settings, extract  # noqa: E402
 
 
 def _import(path, mode):
-    motion = keyposes.read(path)
-    bpy.ops.wm.read_homefile(use_empty=True)
-    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=motion.cm_per_unit / 100.0, rotate_mode=mode,
-                            update_scene_fps=True, update_scene_duration=True)
-    obj = bpy.context.active_object
-    return motion, obj, obj.animation_data.action
+    return be.import_bvh(path, mode)
 
 
 def _heads_cm(obj, frames):

@@ -1,6 +1,6 @@
 """Feet on every developer clip at a 2 cm budget: keys, worst joint error and foot skate for
 uniform, the position optimum, the optimum with contact keys, and the optimum with a 0.5 cm
-foot drift.
+foot drift; and the same two optima with cubic keys (``--interpolation cubic``).
 
     PYTHONPATH=src python benchmarks/contacts.py [--data ../shared/data] [--budget 2] [--drift 0.5]
 
@@ -48,6 +48,13 @@ def variants(budget: float, drift: float):
             f"+ foot drift {drift:g}",
             kp.Settings(method="optimal", budget=b, constraints=KeyConstraints(foot_drift=drift)),
         ),
+        ("cubic optimum", kp.Settings(method="optimal", budget=b, interpolation="cubic")),
+        (
+            f"cubic + foot drift {drift:g}",
+            kp.Settings(
+                method="optimal", budget=b, interpolation="cubic", constraints=KeyConstraints(foot_drift=drift)
+            ),
+        ),
     ]
 
 
@@ -81,6 +88,7 @@ def run(data: Path, budget: float, drift: float) -> list[dict]:
                 "frames": r.n_frames_used,
                 "variant": name,
                 "keys": r.n_keys,
+                "stored_floats": r.stored_floats,
                 "max_cm": e.position_max_cm,
                 "skate_cm": e.skate_cm,
                 "stance_drift_max_cm": e.stance_drift_max_cm,
@@ -101,13 +109,14 @@ def _f(v, fmt):
 
 def table(rows: list[dict], budget: float, drift: float) -> str:
     lines = [
-        "| clip | frames | variant | keys | max cm | skate_cm | stance_drift_max_cm | skating ratio, original | "
-        "skating ratio, rebuild | skating pairs added: planted / swing |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| clip | frames | variant | keys | floats | max cm | skate_cm | stance_drift_max_cm | "
+        "skating ratio, original | skating ratio, rebuild | skating pairs added: planted / swing |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['clip']} | {r['frames']} | {r['variant']} | {r['keys']} | {r['max_cm']:.3f} | "
+            f"| {r['clip']} | {r['frames']} | {r['variant']} | {r['keys']} | {r['stored_floats']} | "
+            f"{r['max_cm']:.3f} | "
             f"{_f(r['skate_cm'], '.3f')} | {_f(r['stance_drift_max_cm'], '.3f')} | "
             f"{_f(r['skating_ratio_original'], '.3f')} | {_f(r['skating_ratio'], '.3f')} | "
             f"{_f(r['added_pairs_planted'], 'd')} / {_f(r['added_pairs_swing'], 'd')} |"
@@ -123,13 +132,15 @@ def targets(rows: list[dict], drift: float) -> list[str]:
         by.setdefault(r["clip"], {})[r["variant"]] = r
     name = f"+ foot drift {drift:g}"
     for clip, v in by.items():
-        base, fd = v["optimum"], v[name]
+        base, fd, cfd = v["optimum"], v[name], v[f"cubic + foot drift {drift:g}"]
         more = fd["keys"] / base["keys"] - 1.0
         drift_ok = fd["stance_drift_max_cm"] is None or fd["stance_drift_max_cm"] <= drift + 1e-9
         out.append(
             f"{clip}: foot drift {_f(fd['stance_drift_max_cm'], '.3f')} cm "
             f"({'<=' if drift_ok else '>'} {drift:g}), {100 * more:+.1f} % keys over the plain optimum "
-            f"({'within' if more <= 0.25 + 1e-12 else 'OVER'} 25 %)"
+            f"({'within' if more <= 0.25 + 1e-12 else 'OVER'} 25 %); cubic keys with the foot drift: "
+            f"{cfd['keys']} keys ({100 * (cfd['keys'] / base['keys'] - 1.0):+.1f} %), "
+            f"{100 * (cfd['stored_floats'] / base['stored_floats'] - 1.0):+.1f} % floats over the plain linear optimum"
         )
         for label, r in v.items():
             if r["skating_ratio"] is None:

@@ -678,13 +678,14 @@ def chromium_context(profile_dir):
             context.close()
 
 
-def sample_cut(path, *, n: int = 11, step: int = 12):
-    """``n`` frames of a clip, one in ``step`` after its first (T-pose) frame, as a Motion of its
-    own: a real clip small enough for the brute-force oracles."""
+def sample_cut(path, *, n: int = 11, step: int = 12, offset: int = 1):
+    """``n`` frames of a clip, one in ``step`` from frame ``offset`` (by default the frame after
+    its first, T-pose, frame), as a Motion of its own: a real clip small enough for the
+    brute-force oracles."""
     from keyposes.io import read
 
     m = read(path)
-    return m.replace(values=m.values[1::step][:n].copy(), reference_frame=None)
+    return m.replace(values=m.values[offset::step][:n].copy(), reference_frame=None)
 
 
 def chain_motion(

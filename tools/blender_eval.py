@@ -111,8 +111,13 @@ def import_bvh(path, mode: str = "QUATERNION"):
 
     motion = keyposes.read(path)
     bpy.ops.wm.read_homefile(use_empty=True)
-    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=motion.cm_per_unit / 100.0, rotate_mode=mode,
-                            update_scene_fps=True, update_scene_duration=True)
+    bpy.ops.import_anim.bvh(
+        filepath=str(path),
+        global_scale=motion.cm_per_unit / 100.0,
+        rotate_mode=mode,
+        update_scene_fps=True,
+        update_scene_duration=True,
+    )
     obj = bpy.context.active_object
     return motion, obj, obj.animation_data.action
 

@@ -199,18 +199,18 @@ def library_exact(names, parents, rest_local, ch: played.Channels, heads_cm, cm,
     def keys_for(budget, cubic=False, rules=None, frame_scale=1.0):
         """The exact keys within ``budget`` (cm) honouring ``rules`` (forced rows, spacing, and
         per-frame budgets times ``frame_scale``), section by section between forced rows; None
-        for ``cubic`` where the library has none (or with rules it cannot honour)."""
+        for ``cubic`` where the library has no cubic optimum."""
         n = heads_cm.shape[0]
         rules = rules or constraints.Rules(reduce.forced_rows(None, n))
         frame_budgets = None if rules.frame_budgets is None else rules.frame_budgets * frame_scale
-        if cubic and (fewest_cubic_keys is None or frame_budgets is not None or rules.min_spacing > 1):
+        if cubic and fewest_cubic_keys is None:
             return None
         spacing = {"min_spacing": rules.min_spacing} if rules.min_spacing > 1 else {}
 
         def fewest_in(a, b):
             m = model(a, b, frame_budgets, budget)
             if cubic:
-                return fewest_cubic_keys(m, budget).keys
+                return fewest_cubic_keys(m, budget, **spacing).keys
             return fewest_keys(m, budget, **spacing).keys
 
         if rules.forced.size == 2:
@@ -244,17 +244,23 @@ def choose_keys(method, heads_cm, joints, played_cm, *, n_keys=None, max_error_c
         # the library's keys for a few budgets of its own rebuild, each repaired where Blender's
         # way of playing is over: Bezier keys play closer than linear ones, so looser linear
         # budgets are tried for them; the fewest keys win
-        candidates = [exact(factor * max_error_cm, rules=rules, frame_scale=factor * scale)
-                      for factor in (EXACT_FACTORS_BEZIER if bezier else EXACT_FACTORS_LINEAR)]
+        asks = [(factor, False) for factor in (EXACT_FACTORS_BEZIER if bezier else EXACT_FACTORS_LINEAR)]
         if bezier:  # the library's cubic optimum: the same tangent fit, in its own channels
-            candidates.append(exact(max_error_cm, cubic=True, rules=rules, frame_scale=scale))
-        best = None
-        for keys in candidates:
-            if keys is None:
+            asks.append((1.0, True))
+        best, failed = None, None
+        for factor, cubic in asks:
+            try:
+                keys = exact(factor * max_error_cm, cubic=cubic, rules=rules, frame_scale=factor * scale)
+                if keys is None:
+                    continue
+                keys = reduce.repair(keys, max_error_cm, segment_cm, min_spacing=m)
+            except ValueError as exc:  # no key set of this candidate keeps the spacing: the others may
+                failed = failed or exc
                 continue
-            keys = reduce.repair(keys, max_error_cm, segment_cm, min_spacing=m)
             if best is None or len(keys) < len(best):
                 best = keys
+        if best is None:
+            raise failed or ValueError("the library found no keys")
         return best
     select = _candidates(method, heads_cm, joints, rules)
     if max_error_cm is None:

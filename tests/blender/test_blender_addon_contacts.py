@@ -169,3 +169,19 @@ def test_contacts_without_the_library_say_how_to_install_it(walk, monkeypatch):
     _, info = _reduce(obj, source, budget="ERROR", max_error_cm=2.0, method="optimal", force_frames="100",
                       min_spacing=2)
     assert 100 in info["frames"]
+
+
+def test_foot_drift_bezier_as_blender_plays(walk):
+    """Bezier keys with the foot drift: the library's cubic optimum under the same per-frame
+    budgets among the candidates, every planted foot bone within 0.5 cm as Blender plays the
+    handles, with fewer keys than linear keys need."""
+    _, obj, source = walk
+    action, info = _reduce(obj, source, budget="ERROR", max_error_cm=2.0, method="exact", foot_drift_cm=0.5,
+                           interpolation="BEZIER")
+    frames = np.arange(FIRST, int(round(source.frame_range[1])) + 1)
+    d = np.linalg.norm(_played_cm(obj, action, frames) - _played_cm(obj, source, frames), axis=-1)
+    names = [pb.name for pb in obj.pose.bones]
+    planted = _labels(info["contacts"]["contacts"], names, frames)
+    assert d.max() <= 2.0 + 1e-6 and d[planted].max() <= 0.5 + 1e-6
+    _, linear = _reduce(obj, source, budget="ERROR", max_error_cm=2.0, method="exact", foot_drift_cm=0.5)
+    assert info["n_keys"] < linear["n_keys"]

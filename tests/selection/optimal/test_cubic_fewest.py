@@ -85,3 +85,35 @@ def test_the_scan_stops_on_a_moving_clip(shared_data):
     assert res.exact and res.error <= 2.0
     # the witness ends some scans before the clip's end (a walk's root moves): fewer segments than every pair
     assert res.segments_costed < n * (n - 1) / 2
+
+
+@pytest.mark.parametrize("offset", [1, 60])
+def test_cubic_frame_budgets_and_spacing_equal_brute_force(sample_bvh, offset):
+    """Per-frame budgets (a planted foot on some frames) and a least spacing in the cubic
+    optimum: the fewest key sets under every budget at once, over every key set of a small clip,
+    played as the exporter plays the cubic keys."""
+    motion = sample_cut(sample_bvh, step=9, offset=offset)
+    clip = make_clip(motion)
+    n, J = clip.n_frames, clip.positions.shape[1]
+    sets = list(all_key_sets(n))
+    model = position_model(clip)
+    played = [np.linalg.norm(cubic.cubic_positions(model, k) - clip.positions, axis=-1) for k in sets]
+    feet = [j for j, name in enumerate(clip.joint_names) if "Foot" in name or "Toe" in name]
+    worst = max(e.max() for e in played)
+    for E in (0.1 * worst, 0.3 * worst):
+        F = np.full((n, J), np.inf)
+        F[2:6, feet[:2]] = 0.2 * E
+        F[7:9, feet[2:]] = 0.4 * E
+        B = np.minimum(F, E)
+        for m in (1, 2, 3):
+            ok = [len(k) for k, e in zip(sets, played, strict=True) if (e <= B + 1e-9).all() and np.diff(k).min() >= m]
+            if not ok:
+                with pytest.raises(ValueError, match="apart"):
+                    cubic.fewest_cubic_keys(clip, float(E), frame_budgets=F, min_spacing=m)
+                continue
+            res = cubic.fewest_cubic_keys(clip, float(E), frame_budgets=F, min_spacing=m)
+            assert res.exact and np.diff(res.keys).min() >= m
+            e = np.linalg.norm(cubic.cubic_positions(model, res.keys) - clip.positions, axis=-1)
+            assert (e <= B + 1e-9).all()
+            assert res.n_keys == min(ok), (offset, E, m)
+            assert exported_error(motion, res.keys + clip.start) <= E + 2e-6

@@ -5,8 +5,10 @@ One module because numba's on-disk cache of a function is keyed on its own sourc
 :mod:`keyposes.selection.optimal.cubic`.
 
 Arrays travel in tuples, as in the position kernels: ``m``, the model
-``(quats, trans, positions, parents, weights, need, chains, n_chain)``, and ``ws``, the scratch
-space of :func:`workspace`.
+``(quats, trans, positions, parents, weights, need, chains, n_chain, frame_weights)``, and
+``ws``, the scratch space of :func:`workspace`. A joint counts where ``weights[k] > 0``; its
+error at frame ``t`` is weighted by ``frame_weights[t, k]`` (its weight, raised where a
+per-frame budget is tighter than the clip's: :mod:`keyposes.selection.optimal.position_cost`).
 
 Frames are in frame units here: a segment ``(i, j)`` of ``L = j - i`` frames has
 ``s = (t - i) / L`` and Hermite basis ``b0 = L h10(s)``, ``b1 = L h11(s)``; the played value
@@ -168,7 +170,7 @@ def segment(m, i, j, stop, hint, ws):
 
     Returns ``(cost, complete)`` as ``_position_kernels._segment`` does; ``hint`` (frame, joint)
     is tried first and updated where the segment failed. Joints are fitted when first needed."""
-    quats, trans, positions, parents, weights, need, chains, n_chain = m
+    quats, trans, positions, parents, weights, need, chains, n_chain, fw = m
     nm, stamp, wp, tag = ws[0], ws[4], ws[6], ws[7]
     n_j = quats.shape[1]
     L = j - i
@@ -192,7 +194,7 @@ def segment(m, i, j, stop, hint, ws):
             _joint(quats, trans, parents, i, j, r, s, fL, ws)
             tag[1] += 1
             if weights[r] > 0.0:
-                e = weights[r] * _err(positions, ht, r, wp)
+                e = fw[ht, r] * _err(positions, ht, r, wp)
                 if e > stop:
                     hint[1] = r
                     return e, False
@@ -210,7 +212,7 @@ def segment(m, i, j, stop, hint, ws):
             _joint(quats, trans, parents, i, j, k, s, fL, ws)
             tag[1] += 1
             if weights[k] > 0.0:
-                e = weights[k] * _err(positions, t, k, wp)
+                e = fw[t, k] * _err(positions, t, k, wp)
                 if e > worst:
                     worst = e
                     if worst > stop:
@@ -268,11 +270,13 @@ def _no_cubic_fits(root, i, m, e):
 
 
 @njit
-def bfs(m, budget, max_seg, ws):
-    """Breadth-first search for the fewest cubic keys within ``budget`` over segments of at most
-    ``max_seg`` frames. From each start the ends are scanned forward until the root's cubic
+def bfs(m, budget, max_seg, gap, ws):
+    """Breadth-first search for the fewest cubic keys within ``budget`` over segments of ``gap``
+    to ``max_seg`` frames. From each start the ends are scanned forward until the root's cubic
     witness (:func:`_no_cubic_fits`) proves that no longer segment keeps the root within its
-    budget, or the cap. Returns parents, segments costed, and whether no scan was cut by the cap."""
+    budget, or the cap. The witness takes the root's loosest budget over the frames (its weight
+    ``weights[0]`` is the least of its frame weights), so it proves for any per-frame budgets.
+    Returns parents, segments costed, and whether no scan was cut by the cap."""
     positions, weights = m[2], m[4]
     n = positions.shape[0]
     level = np.full(n, -1, dtype=np.int64)
@@ -295,7 +299,7 @@ def bfs(m, budget, max_seg, ws):
             i = frontier[f]
             j_end = min(n, i + max_seg + 1)
             proved = False
-            for j in range(i + 1, j_end):
+            for j in range(i + gap, j_end):
                 h = j - i
                 if wr > 0.0 and _no_cubic_fits(root, i, h - 1, e_root):
                     proved = True

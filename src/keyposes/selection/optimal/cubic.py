@@ -67,14 +67,16 @@ class FewestCubicKeys:
         return int(self.keys.shape[0])
 
 
-def _model(clip: Clip | PositionModel, weights=None) -> PositionModel:
-    return clip if isinstance(clip, PositionModel) else position_model(clip, weights)
+def _model(clip: Clip | PositionModel, weights=None, frame_budgets=None, max_error=None) -> PositionModel:
+    if isinstance(clip, PositionModel):
+        return clip
+    return position_model(clip, weights, frame_budgets=frame_budgets, max_error=max_error)
 
 
 def _arrays(model: PositionModel) -> tuple:
     """The arrays of the cubic kernels: the model tuple without its rotation blend (cubic keys
     blend quaternion components along the fitted curve, whatever a linear target does)."""
-    return model.kernel_args()[:8]
+    return model.kernel_args()[:9]
 
 
 def cubic_positions(clip: Clip | PositionModel, keys) -> np.ndarray:
@@ -98,7 +100,13 @@ def cubic_keys_error(clip: Clip | PositionModel, keys, *, weights=None) -> float
 
 
 def fewest_cubic_keys(
-    clip: Clip | PositionModel, max_error: float, *, weights=None, max_segment: int | None = None
+    clip: Clip | PositionModel,
+    max_error: float,
+    *,
+    weights=None,
+    max_segment: int | None = None,
+    frame_budgets=None,
+    min_spacing: int = 1,
 ) -> FewestCubicKeys:
     """The fewest keys whose cubic rebuild keeps every counted joint within ``max_error`` cm.
 
@@ -112,13 +120,24 @@ def fewest_cubic_keys(
         As :func:`keyposes.selection.optimal.positions.fewest_keys`.
     max_segment : int, optional
         Longest segment tried, in frames (default: none, exact).
+    frame_budgets : array_like of shape (n_frames, n_joints), optional
+        Per-frame budgets in cm beside ``max_error`` (``inf`` where none applies; ignored when
+        a model is given, which carries its own), as the linear optimum's. Still exact: a
+        segment's test weighs each frame's error by its own budget, and the root's witness
+        proves with the root's loosest budget.
+    min_spacing : int
+        No two keys closer than this many frames (only segments this long are tried); a
+        ``ValueError`` when no such key set meets the budget.
 
     Returns
     -------
     FewestCubicKeys
     """
     budget = _check_budget(max_error)
-    model = _model(clip, weights)
+    model = _model(clip, weights, frame_budgets, budget if frame_budgets is not None else None)
+    gap = int(min_spacing)
+    if isinstance(min_spacing, bool) or gap != min_spacing or gap < 1:
+        raise ValueError(f"min_spacing must be a whole number of frames >= 1, got {min_spacing!r}")
     n = model.n_frames
     if n < 2:
         raise ValueError(f"a clip needs at least 2 frames to have key frames, this one has {n}")
@@ -128,7 +147,11 @@ def fewest_cubic_keys(
         if isinstance(max_segment, bool) or int(max_segment) != max_segment or max_segment < 1:
             raise ValueError(f"max_segment must be a positive whole number of frames, got {max_segment!r}")
         max_seg = min(int(max_segment), n - 1)
-    parent, costed, uncut = kern.bfs(_arrays(model), budget, max_seg, kern.workspace(model.n_joints))
+    parent, costed, uncut = kern.bfs(_arrays(model), budget, max_seg, gap, kern.workspace(model.n_joints))
+    if parent[n - 1] < 0:
+        raise ValueError(
+            f"no cubic key set with keys at least {gap} frames apart keeps every joint within the {budget:g} cm budget"
+        )
     keys = [n - 1]
     while keys[-1] != 0:
         keys.append(int(parent[keys[-1]]))

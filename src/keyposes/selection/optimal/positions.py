@@ -420,14 +420,14 @@ def fewest(
         return None  # an Euler-channel rebuild: the caller searches counts
     found: FewestKeys | FewestCubicKeys
     if played == "cubic":
-        if frame_budgets is not None or min_spacing > 1:
-            raise ValueError(
-                "per-frame budgets (--foot-drift, contact budgets) and --min-spacing are not "
-                "supported with cubic keys yet; drop them or use linear keys"
-            )
         from keyposes.selection.optimal.cubic import fewest_cubic_keys
 
-        found = fewest_cubic_keys(_model(x, max_error, groups, joints, exclude), max_error, max_segment=max_segment)
+        found = fewest_cubic_keys(
+            _model(x, max_error, groups, joints, exclude, frame_budgets),
+            max_error,
+            max_segment=max_segment,
+            min_spacing=min_spacing,
+        )
     else:
         found = fewest_keys(
             _model(x, max_error, groups, joints, exclude, frame_budgets, rebuild=played),

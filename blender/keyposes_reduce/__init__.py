@@ -440,9 +440,11 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
             return {"CANCELLED"}
         allow = None if budget is None else rules.allowance(budget, joints)
 
+        def model_heads_cm(keys):
+            return played.played_heads(ch, rest_local, parents, keys, self.interpolation)[:, joints] * cm
+
         def model_cm(keys):
-            heads_played = played.played_heads(ch, rest_local, parents, keys, self.interpolation)[:, joints] * cm
-            return played.excess(heads_cm[:, joints], heads_played, budget or 1.0, allow)
+            return played.excess(heads_cm[:, joints], model_heads_cm(keys), budget or 1.0, allow)
 
         def segment_cm(a, b):
             return played.segment_error_cm(ch, rest_local, parents, heads_cm, cm, joints, a, b, self.interpolation,
@@ -473,7 +475,7 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
                                      f"search failed: {exc}; nothing written")
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
-            model_err = model_cm(keys)
+            model_err = played.max_error_cm(heads_cm[:, joints], model_heads_cm(keys))[0]
             key_frames = frames[keys]
             if action is not None:
                 obj.animation_data.action = source
@@ -498,6 +500,8 @@ class KEYPOSES_OT_reduce(bpy.types.Operator):
                                           played_mean, tries, left_out, rules, heads_cm[:, joints], in_blender, joints)
         feet = action["keyposes"].get("played_foot_drift_cm")
         feet = "" if feet is None else f", planted feet within {feet:.3f} cm"
+        if rules.contacts is not None and "note" in rules.contacts:  # no foot bone: nothing planted
+            self.report({"WARNING"}, rules.contacts["note"])
         self.report({"INFO"}, f"{len(keys)} key poses of {len(frames)} frames: {played_err:.3f} cm max{feet} as "
                               f"Blender plays '{action.name}'")
         return {"FINISHED"}

@@ -163,3 +163,22 @@ def test_thresholds_mean_the_same_in_any_length_unit(sample_motion):
     b = clip_contacts(kp.make_clip(small))
     np.testing.assert_array_equal(a.in_contact, b.in_contact)
     assert a.floor_cm == pytest.approx(b.floor_cm)
+
+
+def test_a_z_up_clip_is_read_along_its_own_up_axis(sample_motion):
+    """A skeletal clip recorded Z up (AMASS keeps its axes, ``Clip.up_axis == "z"``): the same
+    take turned a quarter turn, y up made z up, has the same contacts, apexes and floor."""
+    import dataclasses
+
+    clip = kp.make_clip(sample_motion)
+    P = clip.positions
+    turned = dataclasses.replace(clip, positions=np.stack([P[..., 0], -P[..., 2], P[..., 1]], axis=-1), up_axis="z")
+    a, b = clip_contacts(clip), clip_contacts(turned)
+    assert a.has_feet and a.in_contact.any()
+    assert a.up == 1 and b.up == 2
+    np.testing.assert_array_equal(a.in_contact, b.in_contact)
+    np.testing.assert_array_equal(a.apexes, b.apexes)
+    assert a.floor_cm == pytest.approx(b.floor_cm)
+    # read along y instead, the turned clip's contacts are not the take's
+    wrong = detect_contacts(turned.positions, turned.joint_names, turned.skeleton, turned.fps)
+    assert not np.array_equal(wrong.in_contact, a.in_contact)

@@ -200,13 +200,18 @@ def contact_events(in_contact: ArrayLike) -> NDArray[np.int64]:
 
 
 def clip_contacts(clip: Clip, **options: Any) -> Contacts:
-    """:func:`detect_contacts` on a clip's positions (``options``: its keyword arguments)."""
+    """:func:`detect_contacts` on a clip's positions (``options``: its keyword arguments), along
+    the clip's recorded up axis for skeletal data (``Clip.up_axis``: z for AMASS, y for BVH and
+    ASF)."""
+    if clip.skeleton is not None and "up" not in options:
+        options = {**options, "up": 2 if clip.up_axis == "z" else 1}
     return detect_contacts(clip.positions, clip.joint_names, clip.skeleton, clip.fps, **options)
 
 
 def vertical_axis(positions: ArrayLike, has_skeleton: bool) -> int:
-    """1 (y) for skeleton files (BVH and ASF fix y up); for marker data the axis
-    :func:`keyposes.body.up_axis` finds (C3D files are often z up)."""
+    """1 (y) for skeleton files (BVH and ASF fix y up; a Z-up skeletal clip, AMASS, passes its
+    axis: :func:`clip_contacts`); for marker data the axis :func:`keyposes.body.up_axis` finds
+    (C3D files are often z up)."""
     return 1 if has_skeleton else body.up_axis(positions)
 
 

@@ -123,6 +123,8 @@ def test_count_with_forced_frames(walk):
         bpy.ops.keyposes.reduce_to_key_poses(frame_start=FIRST, force_frames="9999")
     with pytest.raises(RuntimeError, match=r"whole frame numbers separated by commas, got 'x'"):
         bpy.ops.keyposes.reduce_to_key_poses(frame_start=FIRST, force_frames="12,x")
+    with pytest.raises(RuntimeError, match=r"the foot drift goes with an error budget \(cm\), not a key count"):
+        bpy.ops.keyposes.reduce_to_key_poses(frame_start=FIRST, budget="COUNT", n_keys=20, foot_drift_cm=0.5)
     assert obj.animation_data.action == source and len(bpy.data.actions) == n_actions
 
 

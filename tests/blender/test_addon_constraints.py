@@ -134,10 +134,15 @@ def _walker(n=240, fps=120.0):
 
 def test_library_rules_contacts_and_foot_drift():
     P, names, parents, fps = _walker()
-    rules = constraints.library_rules(P, names, parents, fps, 101, contact_keys=True, foot_drift_cm=0.5,
-                                      forced_frames=[150], min_spacing=2)
-    skeleton = Skeleton(names=tuple(names), parents=parents, offsets=np.zeros((5, 3)),
-                        channels=tuple(("Zrotation", "Yrotation", "Xrotation") for _ in names))
+    rules = constraints.library_rules(
+        P, names, parents, fps, 101, contact_keys=True, foot_drift_cm=0.5, forced_frames=[150], min_spacing=2
+    )
+    skeleton = Skeleton(
+        names=tuple(names),
+        parents=parents,
+        offsets=np.zeros((5, 3)),
+        channels=tuple(("Zrotation", "Yrotation", "Xrotation") for _ in names),
+    )
     found = detect_contacts(P, names, skeleton, fps, up=2)
     assert found.in_contact[:70].all() and not found.in_contact[100:140].any()
     events = set(found.events().tolist())
@@ -148,7 +153,7 @@ def test_library_rules_contacts_and_foot_drift():
     for i, j in enumerate(found.joints):
         on = np.zeros(240, dtype=bool)
         for a, b in runs(found.in_contact[:, i]):
-            on[a:b + 1] = True
+            on[a : b + 1] = True
         np.testing.assert_array_equal(np.isfinite(B[:, j]), on)
         assert np.all(B[on, j] == 0.5)
     assert np.isinf(B[:, [0, 1, 2]]).all()

@@ -51,8 +51,12 @@ def test_cubic_tangents_are_the_files(motion, tmp_path):
 
 
 def _bezier(p0, p1, p2, p3, u):
-    return ((1 - u) ** 3)[:, None] * p0 + (3 * u * (1 - u) ** 2)[:, None] * p1 + \
-        (3 * u**2 * (1 - u))[:, None] * p2 + (u**3)[:, None] * p3
+    return (
+        ((1 - u) ** 3)[:, None] * p0
+        + (3 * u * (1 - u) ** 2)[:, None] * p1
+        + (3 * u**2 * (1 - u))[:, None] * p2
+        + (u**3)[:, None] * p3
+    )
 
 
 def test_handles_at_one_third_are_the_hermite_curve():

@@ -62,8 +62,7 @@ def test_cubic_is_the_librarys_fit_and_hermite():
     np.testing.assert_allclose(a, la, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(b, lb, rtol=1e-12, atol=1e-12)
     rebuilt = played._rebuild(X, keys, "BEZIER")
-    np.testing.assert_allclose(rebuilt, evaluate_cubic(keys.astype(float), X[keys], a, b, np.arange(120.0)),
-                               atol=1e-9)
+    np.testing.assert_allclose(rebuilt, evaluate_cubic(keys.astype(float), X[keys], a, b, np.arange(120.0)), atol=1e-9)
 
 
 def _chain(n_frames=80, seed=0):
@@ -81,8 +80,9 @@ def _chain(n_frames=80, seed=0):
     loc[:, 0] = np.cumsum(rng.normal(scale=0.01, size=(n_frames, 3)), axis=0)
     rest = np.tile(np.eye(4), (3, 1, 1))
     rest[1:, 1, 3] = 1.0  # each child one unit along its parent's Y
-    ch = played.Channels(["QUATERNION", "XYZ", "ZXY"], loc, np.ones((n_frames, 3, 3)), quats, eulers,
-                         np.array([True, True, True]))
+    ch = played.Channels(
+        ["QUATERNION", "XYZ", "ZXY"], loc, np.ones((n_frames, 3, 3)), quats, eulers, np.array([True, True, True])
+    )
     return ch, rest, np.array([-1, 0, 1])
 
 

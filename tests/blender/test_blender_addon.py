@@ -67,8 +67,12 @@ def test_error_budget_matches_keyposes_optimal(armature):
     # the library's count search on its slerp rebuild finds nearly the same count
     clip = make_clip(motion)
     x = inputs_for(clip, "optimal", features="positions")
-    rows = fewest_keys(lambda n: select(x, "optimal", Budget(n_keys=n)), error_of_keys(clip, "position_max_cm"),
-                       2.0, n_max=clip.n_frames)
+    rows = fewest_keys(
+        lambda n: select(x, "optimal", Budget(n_keys=n)),
+        error_of_keys(clip, "position_max_cm"),
+        2.0,
+        n_max=clip.n_frames,
+    )
     assert abs(len(rows) - info["n_keys"]) <= 3
     exact = extract(motion, Settings(method="optimal", budget=Budget(max_error=2.0, measure="position_max_cm")))
     assert exact.result.n_keys <= info["n_keys"]

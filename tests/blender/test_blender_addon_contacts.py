@@ -60,8 +60,9 @@ def _library_spans(motion):
     """The library's contact spans on the file's clip, in Blender frames."""
     clip = make_clip(motion)
     found = clip_contacts(clip)
-    return found, {name: [[a + clip.start + 1, b + clip.start + 1] for a, b in spans]
-                   for name, spans in found.spans().items()}
+    return found, {
+        name: [[a + clip.start + 1, b + clip.start + 1] for a, b in spans] for name, spans in found.spans().items()
+    }
 
 
 def _labels(spans, names, frames):
@@ -97,8 +98,9 @@ def test_contact_keys_and_spans_stored(walk):
 @pytest.mark.parametrize("method", ["optimal", "greedy", "uniform", "exact"])
 def test_forced_frames_and_spacing_in_every_method(walk, method):
     _, obj, source = walk
-    action, info = _reduce(obj, source, budget="ERROR", max_error_cm=2.0, method=method, force_frames="40, 200",
-                           min_spacing=4)
+    action, info = _reduce(
+        obj, source, budget="ERROR", max_error_cm=2.0, method=method, force_frames="40, 200", min_spacing=4
+    )
     keys = np.array(info["frames"])
     assert {40, 200} <= set(keys.tolist())
     assert np.diff(keys).min() >= 4
@@ -137,8 +139,9 @@ def test_foot_drift_exact_as_blender_plays(blender_addon, mode):
     rebuild does not model) the segments over either budget repaired, keys 3 frames apart."""
     motion, obj, source = _import(mode)
     spacing = 1 if mode == "QUATERNION" else 3
-    action, info = _reduce(obj, source, budget="ERROR", max_error_cm=2.0, method="exact", foot_drift_cm=0.5,
-                           min_spacing=spacing)
+    action, info = _reduce(
+        obj, source, budget="ERROR", max_error_cm=2.0, method="exact", foot_drift_cm=0.5, min_spacing=spacing
+    )
     assert np.diff(info["frames"]).min() >= spacing
     frames = np.arange(FIRST, int(round(source.frame_range[1])) + 1)
     original = _played_cm(obj, source, frames)
@@ -154,8 +157,15 @@ def test_foot_drift_exact_as_blender_plays(blender_addon, mode):
     assert plain["n_keys"] < info["n_keys"]  # the plain optimum lets a planted foot slide further
     if mode != "QUATERNION":
         return
-    lib = extract(motion, Settings(method="optimal", budget=Budget(max_error=2.0, measure="position_max_cm"),
-                                   rebuild="nlerp", constraints=KeyConstraints(foot_drift=0.5)))
+    lib = extract(
+        motion,
+        Settings(
+            method="optimal",
+            budget=Budget(max_error=2.0, measure="position_max_cm"),
+            rebuild="nlerp",
+            constraints=KeyConstraints(foot_drift=0.5),
+        ),
+    )
     assert abs(lib.result.n_keys - info["n_keys"]) <= 1
 
 
@@ -163,13 +173,17 @@ def test_contacts_without_the_library_say_how_to_install_it(walk, monkeypatch):
     _, obj, source = walk
     monkeypatch.setitem(sys.modules, "keyposes", None)  # as if keyposes were not installed
     obj.animation_data.action = source
-    with pytest.raises(RuntimeError, match=r"the contact options \(.*\) needs the keyposes library in Blender's "
-                                           r"Python: .* -m pip install keyposes"):
+    with pytest.raises(
+        RuntimeError,
+        match=r"the contact options \(.*\) needs the keyposes library in Blender's "
+        r"Python: .* -m pip install keyposes",
+    ):
         bpy.ops.keyposes.reduce_to_key_poses(frame_start=FIRST, contact_keys=True)
     assert obj.animation_data.action == source
     # forced frames and the spacing need NumPy alone
-    _, info = _reduce(obj, source, budget="ERROR", max_error_cm=2.0, method="optimal", force_frames="100",
-                      min_spacing=2)
+    _, info = _reduce(
+        obj, source, budget="ERROR", max_error_cm=2.0, method="optimal", force_frames="100", min_spacing=2
+    )
     assert 100 in info["frames"]
 
 
@@ -178,8 +192,9 @@ def test_foot_drift_bezier_as_blender_plays(walk):
     budgets among the candidates, every planted foot bone within 0.5 cm as Blender plays the
     handles, with fewer keys than linear keys need."""
     _, obj, source = walk
-    action, info = _reduce(obj, source, budget="ERROR", max_error_cm=2.0, method="exact", foot_drift_cm=0.5,
-                           interpolation="BEZIER")
+    action, info = _reduce(
+        obj, source, budget="ERROR", max_error_cm=2.0, method="exact", foot_drift_cm=0.5, interpolation="BEZIER"
+    )
     frames = np.arange(FIRST, int(round(source.frame_range[1])) + 1)
     d = np.linalg.norm(_played_cm(obj, action, frames) - _played_cm(obj, source, frames), axis=-1)
     names = [pb.name for pb in obj.pose.bones]

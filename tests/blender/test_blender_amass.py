@@ -7,8 +7,9 @@ import sys
 
 import numpy as np
 import pytest
-from builders import write_amass, write_body_model
 from conftest import REPO
+
+from builders import write_amass, write_body_model
 
 bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender

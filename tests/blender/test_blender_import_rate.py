@@ -91,8 +91,9 @@ def test_import_operator_frame_f_is_file_frame_f(blender_addon, motion, tmp_path
     played = be.world_heads_yup_cm(obj, motion.skeleton.names, KEYS.astype(float))
     err = np.linalg.norm(played - _file_pose_cm(motion, KEYS), axis=-1)
     assert err.max() < 0.01, f"Blender frame f differs from file frame f by {err.max():.4f} cm at a key"
-    assert len(set(obj.data.bones.keys())) == motion.skeleton.n_joints + (len(motion.skeleton.end_sites)
-                                                                          if suffix == ".glb" else 0)
+    assert len(set(obj.data.bones.keys())) == motion.skeleton.n_joints + (
+        len(motion.skeleton.end_sites) if suffix == ".glb" else 0
+    )
 
 
 def test_import_operator_plays_cubic_with_the_file_tangents(blender_addon, motion, tmp_path):
@@ -112,8 +113,9 @@ def test_import_operator_plays_cubic_with_the_file_tangents(blender_addon, motio
     bpy.ops.wm.read_homefile(use_empty=True)
     bpy.context.scene.render.fps = 120
     bpy.ops.import_scene.gltf(filepath=str(path))
-    plain = be.world_heads_yup_cm(be.armature(bpy.context.scene), motion.skeleton.names,
-                                  (span - KEYS[0]) * motion.frame_time * 120)
+    plain = be.world_heads_yup_cm(
+        be.armature(bpy.context.scene), motion.skeleton.names, (span - KEYS[0]) * motion.frame_time * 120
+    )
     assert np.linalg.norm(plain - want, axis=-1).max() > 0.5
 
 

@@ -33,8 +33,9 @@ def test_blender_plays_a_blender_target_within_its_budget(path, budget, tmp_path
     if not path.is_file():
         pytest.skip(f"{path} is absent")
     motion = keyposes.read(path)
-    settings = keyposes.Settings(method="optimal", budget=keyposes.Budget(max_error=budget),
-                                 rebuild=rebuild_for("blender"))
+    settings = keyposes.Settings(
+        method="optimal", budget=keyposes.Budget(max_error=budget), rebuild=rebuild_for("blender")
+    )
     keys = keyposes.extract(motion, settings).keys
     out = tmp_path / "keys.glb"
     fields = export(motion, keys, out, target="blender")

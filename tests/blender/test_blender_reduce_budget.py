@@ -83,8 +83,9 @@ def test_dance_within_budget_as_blender_plays(blender_addon, dance, mode):
     if mode == "QUATERNION":
         # every bone in quaternion mode: the library's exact optimum of the nlerp rebuild, which is
         # what Blender plays, so the repair adds (next to) nothing
-        lib = extract(motion, Settings(method="optimal", rebuild="nlerp",
-                                       budget=Budget(max_error=2.0, measure="position_max_cm")))
+        lib = extract(
+            motion, Settings(method="optimal", rebuild="nlerp", budget=Budget(max_error=2.0, measure="position_max_cm"))
+        )
         assert set(lib.result.keys) <= got and len(got) <= lib.result.n_keys + 2
     else:
         # Euler bones blend their angles, which moves further from the pose between keys than
@@ -127,6 +128,7 @@ def test_exact_without_the_library_says_how_to_install_it(blender_addon, sample_
     _, obj, source = _import(sample_bvh, "QUATERNION")
     monkeypatch.setitem(sys.modules, "keyposes.motion", None)  # as if keyposes were not installed
     obj.animation_data.action = source
-    with pytest.raises(RuntimeError, match=r"needs the keyposes library in Blender's Python: .* -m pip install keyposes"):
+    missing = r"needs the keyposes library in Blender's Python: .* -m pip install keyposes"
+    with pytest.raises(RuntimeError, match=missing):
         bpy.ops.keyposes.reduce_to_key_poses(frame_start=2, budget="ERROR", max_error_cm=2.0, method="exact")
     assert obj.animation_data.action == source

@@ -47,7 +47,7 @@ def _clip(path):
 
 def _keys(motion, step):
     first = 1 if motion.reference_frame == 0 else 0
-    return np.unique(np.r_[first:motion.n_frames - 1:step, motion.n_frames - 1])
+    return np.unique(np.r_[first : motion.n_frames - 1 : step, motion.n_frames - 1])
 
 
 def _slerp_rebuild_cm(motion, keys):

@@ -52,8 +52,12 @@ BLENDER_READS = [
     *(p for p in sorted((SHARED_DATA / "fbx" / "made").glob("*.fbx")) if p.name != "blender_02_01_keys_optimal.fbx"),
     *(sorted(EXTERNAL.glob("*.fbx")) if EXTERNAL and EXTERNAL.is_dir() else []),
 ]
-BLENDER_CANNOT = ["ufbx_max_transformed_skin_7500_ascii.fbx", "ufbx_max_transformed_skin_6100_ascii.fbx",
-                  "ufbx_maya_axes_anim_7700_ascii.fbx", "ufbx_max7_skin_5000_binary.fbx"]
+BLENDER_CANNOT = [
+    "ufbx_max_transformed_skin_7500_ascii.fbx",
+    "ufbx_max_transformed_skin_6100_ascii.fbx",
+    "ufbx_maya_axes_anim_7700_ascii.fbx",
+    "ufbx_max7_skin_5000_binary.fbx",
+]
 
 
 HUMAN_EXTENT_CM = 250.0
@@ -145,8 +149,7 @@ def test_blender_fbx_written_in_the_run_gives_back_the_bvh(clip, axis_up, tmp_pa
     if not clip.is_file():
         pytest.skip(f"{clip} is absent")
     bvh = read(clip)
-    out = bf.export_bvh_as_fbx(clip, tmp_path / (clip.stem + ".fbx"), scale=bvh.cm_per_unit / 100.0,
-                               axis_up=axis_up)
+    out = bf.export_bvh_as_fbx(clip, tmp_path / (clip.stem + ".fbx"), scale=bvh.cm_per_unit / 100.0, axis_up=axis_up)
     m = read(out)
     assert m.n_frames == bvh.n_frames and m.meta["axes"].startswith(f"up +{axis_up}")
     want = joint_positions(bvh) * bvh.cm_per_unit

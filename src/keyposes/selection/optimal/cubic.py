@@ -35,7 +35,7 @@ import numpy as np
 
 from keyposes.clip import Clip
 from keyposes.selection.optimal import _cubic_kernels as kern
-from keyposes.selection.optimal.position_cost import PositionModel, _check_budget, position_model
+from keyposes.selection.optimal.position_cost import PositionModel, _check_budget, _check_spacing, position_model
 
 __all__ = ["FewestCubicKeys", "cubic_keys_error", "cubic_positions", "fewest_cubic_keys"]
 
@@ -135,9 +135,7 @@ def fewest_cubic_keys(
     """
     budget = _check_budget(max_error)
     model = _model(clip, weights, frame_budgets, budget if frame_budgets is not None else None)
-    gap = int(min_spacing)
-    if isinstance(min_spacing, bool) or gap != min_spacing or gap < 1:
-        raise ValueError(f"min_spacing must be a whole number of frames >= 1, got {min_spacing!r}")
+    gap = _check_spacing(min_spacing)
     n = model.n_frames
     if n < 2:
         raise ValueError(f"a clip needs at least 2 frames to have key frames, this one has {n}")

@@ -416,6 +416,13 @@ def _check_budget(max_error) -> float:
     return float(max_error)
 
 
+def _check_spacing(min_spacing) -> int:
+    """``min_spacing`` as a whole number of frames >= 1, or a ``ValueError``."""
+    if isinstance(min_spacing, bool) or not isinstance(min_spacing, (int, np.integer)) or min_spacing < 1:
+        raise ValueError(f"min_spacing must be a whole number of frames >= 1, got {min_spacing!r}")
+    return int(min_spacing)
+
+
 def _objective(objective: str) -> bool:
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r}; choose one of {', '.join(OBJECTIVES)}")

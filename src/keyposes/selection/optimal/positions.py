@@ -53,6 +53,7 @@ from keyposes.selection.optimal.position_cost import (
     REBUILDS,
     PositionModel,
     _check_budget,
+    _check_spacing,
     _objective,
     keys_cost,
     position_model,
@@ -169,9 +170,7 @@ def fewest_keys(
     if n < 2:
         raise ValueError(f"a clip needs at least 2 frames to have key frames, this one has {n}")
     max_seg = segment_cap(max_segment, n)
-    gap = int(min_spacing)
-    if gap < 1:
-        raise ValueError(f"min_spacing must be a whole number of frames >= 1, got {min_spacing!r}")
+    gap = _check_spacing(min_spacing)
     root = np.ascontiguousarray(model.positions[:, 0, :])
     parent, costed, uncut = _bfs(
         model.kernel_args(),

@@ -202,3 +202,17 @@ def test_foot_drift_bezier_as_blender_plays(walk):
     assert d.max() <= 2.0 + 1e-6 and d[planted].max() <= 0.5 + 1e-6
     _, linear = _reduce(obj, source, budget="ERROR", max_error_cm=2.0, method="exact", foot_drift_cm=0.5)
     assert info["n_keys"] < linear["n_keys"]
+
+
+def test_apex_keys_on_a_run(blender_addon, shared_data):
+    """CMU 09_01 (a run: flights with both feet off the floor): the jump apexes the add-on finds
+    are the library's on the file, and each is a key."""
+    path = shared_data / "cmu" / "09_01.bvh"
+    if not path.is_file():
+        pytest.skip(f"{path} is absent")
+    motion, obj, source = be.import_bvh(path, "QUATERNION")
+    _, info = _reduce(obj, source, budget="ERROR", max_error_cm=2.0, method="optimal", apex_keys=True)
+    clip = make_clip(motion)
+    apexes = [int(a) + clip.start + 1 for a in clip_contacts(clip).apexes]
+    assert apexes and info["contacts"]["apexes"] == apexes
+    assert set(apexes) <= set(info["frames"]) and info["played_error_cm"] <= 2.0

@@ -741,3 +741,25 @@ def addon_module(name: str):
         package.__path__ = [str(Path(__file__).resolve().parents[1] / "blender" / "keyposes_reduce")]
         sys.modules["kp_addon"] = package
     return importlib.import_module(f"kp_addon.{name}")
+
+
+def walk_clips() -> list:
+    """The walks the Blender export tests play (the bundled sample and three other skeletons of
+    the developer set: Bandai Namco, PyMO, 3ds Max-friendly CMU), as paths."""
+    from conftest import REPO, SHARED_DATA
+
+    return [
+        REPO / "src" / "keyposes" / "data" / "02_01_walk.bvh",
+        SHARED_DATA / "other" / "bandai_namco" / "dataset-1_walk_normal_001.bvh",
+        SHARED_DATA / "other" / "pymo" / "AV_8Walk_Meredith_HVHA_Rep1.bvh",
+        SHARED_DATA / "other" / "cmu_3dsmax_friendly" / "131_01.bvh",
+    ]
+
+
+def read_or_skip(path):
+    """``keyposes.read(path)``, or the test skipped where the file is absent (``../shared``)."""
+    import keyposes
+
+    if not Path(path).is_file():
+        pytest.skip(f"{path} is absent")
+    return keyposes.read(path)

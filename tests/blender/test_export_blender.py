@@ -16,7 +16,9 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import REPO, SHARED_DATA
+from conftest import REPO
+
+from builders import read_or_skip, walk_clips
 
 bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
@@ -24,25 +26,13 @@ sys.path.insert(0, str(REPO / "tools"))
 
 import blender_eval as be  # noqa: E402
 
-import keyposes  # noqa: E402
 from keyposes.exporters import export  # noqa: E402
 from keyposes.exporters._pose import key_poses, segments  # noqa: E402
 from keyposes.kinematics import joint_positions  # noqa: E402
 from keyposes.reconstruction import reconstruct  # noqa: E402
 from keyposes.rotations import quat_normalize  # noqa: E402
 
-CLIPS = [
-    REPO / "src" / "keyposes" / "data" / "02_01_walk.bvh",
-    SHARED_DATA / "other" / "bandai_namco" / "dataset-1_walk_normal_001.bvh",
-    SHARED_DATA / "other" / "pymo" / "AV_8Walk_Meredith_HVHA_Rep1.bvh",
-    SHARED_DATA / "other" / "cmu_3dsmax_friendly" / "131_01.bvh",
-]
-
-
-def _clip(path):
-    if not path.is_file():
-        pytest.skip(f"{path} is absent")
-    return keyposes.read(path)
+CLIPS = walk_clips()
 
 
 def _keys(motion, step):
@@ -75,7 +65,7 @@ def _check_action(obj, n_keys, frames):
 
 @pytest.mark.parametrize("path", CLIPS, ids=lambda p: p.name)
 def test_blender_imports_gltf_keys(path, tmp_path):
-    motion = _clip(path)
+    motion = read_or_skip(path)
     step = max(2, int(round(motion.fps / 10)))  # keys 0.1 s apart
     keys = _keys(motion, step)
     out = tmp_path / "keys.glb"
@@ -101,7 +91,7 @@ def _check_pose(played, motion, keys):
 
 @pytest.mark.parametrize("path", CLIPS[:2] + CLIPS[3:], ids=lambda p: p.name)
 def test_blender_imports_usd_keys(path, tmp_path):
-    motion = _clip(path)
+    motion = read_or_skip(path)
     keys = _keys(motion, max(2, int(round(motion.fps / 10))))
     out = tmp_path / "keys.usdc"
     export(motion, keys, out)

@@ -17,7 +17,9 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import REPO, SHARED_DATA
+from conftest import REPO
+
+from builders import read_or_skip, walk_clips
 
 bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
@@ -25,27 +27,15 @@ sys.path.insert(0, str(REPO / "tools"))
 
 import blender_eval as be  # noqa: E402
 
-import keyposes  # noqa: E402
 from keyposes.exporters import export  # noqa: E402
 from keyposes.exporters._pose import key_poses  # noqa: E402
 
-CLIPS = [
-    REPO / "src" / "keyposes" / "data" / "02_01_walk.bvh",
-    SHARED_DATA / "other" / "bandai_namco" / "dataset-1_walk_normal_001.bvh",
-    SHARED_DATA / "other" / "pymo" / "AV_8Walk_Meredith_HVHA_Rep1.bvh",
-    SHARED_DATA / "other" / "cmu_3dsmax_friendly" / "131_01.bvh",
-]
-
-
-def _clip(path):
-    if not path.is_file():
-        pytest.skip(f"{path} is absent")
-    return keyposes.read(path)
+CLIPS = walk_clips()
 
 
 @pytest.mark.parametrize("path", CLIPS, ids=lambda p: p.name)
 def test_blender_imports_fbx_keys(path, tmp_path):
-    motion = _clip(path)
+    motion = read_or_skip(path)
     first = 1 if motion.reference_frame == 0 else 0
     step = max(2, int(round(motion.fps / 8)))
     keys = np.unique(np.r_[first : motion.n_frames - 1 : step, motion.n_frames - 1])
